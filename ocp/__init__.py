@@ -1,0 +1,39 @@
+"""ocpkit: optimal control problems by direct transcription.
+
+Public API (a contract: extended, never renamed)::
+
+    ocp.OptimalControlProblem, ocp.Variable, ocp.FreeTime, ocp.solve,
+    ocp.Solution, ocp.load_solution, ocp.compile_problem, ocp.OcpError, ...
+"""
+
+from .errors import (
+    BoundsError,
+    EvaluationError,
+    MethodOptionError,
+    OcpError,
+    OcpWarning,
+    PluginError,
+    PluginWarning,
+    ProblemDefinitionError,
+    SolutionFileError,
+    SolverError,
+    UnknownNameError,
+    UnknownOptionWarning,
+    UnreachableTargetError,
+)
+from .io import load_solution
+from .model import ProblemModel, compile_problem
+from .nlp import NLP, STATUSES, NLPResult
+from .problem import FreeTime, Method, OptimalControlProblem, Variable
+from .solution import Solution
+from .solve import solve
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "OptimalControlProblem", "Variable", "FreeTime", "Method", "solve", "Solution",
+    "load_solution", "compile_problem", "ProblemModel", "NLP", "NLPResult", "STATUSES",
+    "OcpError", "ProblemDefinitionError", "BoundsError", "UnreachableTargetError",
+    "EvaluationError", "MethodOptionError", "UnknownNameError", "PluginError", "SolverError",
+    "SolutionFileError", "OcpWarning", "UnknownOptionWarning", "PluginWarning",
+]

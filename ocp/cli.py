@@ -1,0 +1,192 @@
+"""The ``ocp`` command line.
+
+``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
+
+A user error prints one line ``ocp: error: ...`` and exits with status 2; a
+solve that does not succeed exits with status 1 (after writing ``--json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from typing import Any, Sequence
+
+JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
+             "final_time", "terminal_error", "max_path_violation", "propagation_error",
+             "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        self.exit(2, f"ocp: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ocp", description="Optimal control by direct transcription (ocpkit).")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    s = sub.add_parser("solve", help="solve a library problem")
+    s.add_argument("problem", help="problem name (see `ocp list`)")
+    s.add_argument("--transcription", "-t", default=None, help="transcription name (default: the problem's)")
+    s.add_argument("--nodes", "-n", type=int, default=None, help="nodes per interval")
+    s.add_argument("--intervals", "-k", type=int, default=None, help="number of mesh intervals")
+    s.add_argument("--solver", "-s", default=None, help="NLP backend (default ipopt)")
+    s.add_argument("--param", "-p", action="append", default=[], metavar="NAME=VALUE",
+                   help="problem setting, repeatable (e.g. target=2,300,300)")
+    s.add_argument("--option", "-o", action="append", default=[], metavar="NAME=VALUE",
+                   help="solver option, repeatable (e.g. tol=1e-10)")
+    s.add_argument("--transform", action="append", default=[], metavar="NAME",
+                   help="problem transform, repeatable, applied in order")
+    s.add_argument("--json", metavar="PATH|-", help="write the result summary as JSON ('-' for stdout)")
+    s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
+    s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
+    s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
+    sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    return p
+
+
+def _options(items: Sequence[str]) -> dict[str, Any]:
+    from .errors import MethodOptionError
+    from .params import _literal
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise MethodOptionError(f"--option expects NAME=VALUE, got {item!r}")
+        k, _, v = item.partition("=")
+        out[k.strip()] = _literal(v)
+    return out
+
+
+class _Live:
+    """Live progress: iteration, objective, infeasibility, elapsed time."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.console = None
+        self.status = None
+        if enabled:
+            from rich.console import Console
+
+            self.console = Console(stderr=True)
+            self.status = self.console.status("starting ...")
+            self.status.__enter__()
+
+    def __call__(self, it: int, f: float, inf: float, extras: dict) -> None:
+        if self.status is not None:
+            self.status.update(
+                f"iteration {it:4d}  objective {f: .8e}  infeasibility {inf:.2e}  "
+                f"[{time.perf_counter() - self.t0:.1f} s]"
+            )
+
+    def close(self):
+        if self.status is not None:
+            self.status.__exit__(None, None, None)
+            self.status = None
+
+
+def _write_json(data: dict, target: str) -> None:
+    text = json.dumps(data, indent=2)
+    if target == "-":
+        sys.stdout.write(text + "\n")
+    else:
+        from pathlib import Path
+
+        Path(target).parent.mkdir(parents=True, exist_ok=True)
+        Path(target).write_text(text + "\n")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)
+
+
+def cmd_solve(args) -> int:
+    from . import registry
+    from .params import parse_params
+    from .solve import resolve_problem, solve
+
+    cls = registry.get("problems", args.problem)
+    settings = parse_params(args.param, cls)
+    problem = resolve_problem(cls, **settings)
+    opts = _options(args.option)
+    live = _Live(not args.quiet and args.json != "-")
+    try:
+        sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
+                    intervals=args.intervals, solver=args.solver, options=opts,
+                    transforms=args.transform or None, progress=live if live.enabled else None)
+    finally:
+        live.close()
+    summary = sol.summary()
+    data = {k: summary.get(k) for k in JSON_KEYS}
+    if args.json:
+        _write_json(data, args.json)
+    if args.plot:
+        sol.plot(args.plot)
+    if args.save:
+        sol.save(args.save)
+    if not args.quiet and args.json != "-":
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"{problem.name}: {sol.transcription} / {sol.solver}", show_header=False)
+        for k in JSON_KEYS[3:]:
+            table.add_row(k, _fmt(data[k]))
+        if sol.success:
+            v = sol.verify()
+            if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
+                table.add_row("note", "large propagation error: the control interpolant does not "
+                              "reproduce the trajectory (refine the mesh)")
+        Console().print(table)
+        if args.plot:
+            Console().print(f"figures written to {args.plot}/")
+    if not sol.success:
+        sys.stderr.write(f"ocp: solve did not succeed: status {sol.status} ({sol.message})\n")
+        return 1
+    return 0
+
+
+def cmd_list(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from . import registry
+
+    table = Table(title="ocpkit registry")
+    for col in ("kind", "name", "package", "loaded", "summary"):
+        table.add_column(col)
+    for row in registry.listing():
+        table.add_row(row["kind"], row["name"], row["package"],
+                      "yes" if row["loaded"] else f"no ({row['error']})", row["summary"])
+    Console(width=160).print(table)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from .errors import OcpError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        if args.command == "solve":
+            return cmd_solve(args)
+        return cmd_list(args)
+    except OcpError as exc:
+        sys.stderr.write(f"ocp: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("ocp: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Exception and warning types of ocpkit.
+
+Every error the framework raises on purpose derives from :class:`OcpError`, so a
+batch driver can catch one type.  Messages name the offending quantity and say
+how to fix it.
+"""
+
+from __future__ import annotations
+
+
+class OcpError(Exception):
+    """Base class of every error raised by ocpkit on purpose."""
+
+
+class ProblemDefinitionError(OcpError, ValueError):
+    """The optimal control problem is ill-defined (shapes, names, bounds, values).
+
+    Raised before any solver runs.
+    """
+
+
+class BoundsError(ProblemDefinitionError):
+    """A bound is inconsistent (lower > upper, NaN) or a fixed value violates its bound."""
+
+
+class UnreachableTargetError(BoundsError):
+    """A fixed boundary value lies outside the box the bounds allow."""
+
+
+class EvaluationError(ProblemDefinitionError):
+    """A user function (dynamics, cost, constraints) raised, or returned NaN/inf or a wrong shape."""
+
+
+class MethodOptionError(OcpError, ValueError):
+    """A method argument (nodes, intervals, mesh, options) has a wrong type or value."""
+
+
+class UnknownNameError(OcpError, KeyError):
+    """An unknown transcription, solver, problem or transform name."""
+
+    def __str__(self) -> str:  # KeyError quotes its message; we do not want that
+        return str(self.args[0]) if self.args else ""
+
+
+class PluginError(OcpError):
+    """A plugin is malformed (missing method, wrong return shape, clashing name)."""
+
+
+class SolverError(OcpError):
+    """A backend could not be run at all (missing executable, unusable option)."""
+
+
+class SolutionFileError(OcpError, ValueError):
+    """A saved solution file is truncated, corrupt, or of an unknown format version."""
+
+
+class OcpWarning(UserWarning):
+    """Base class of ocpkit warnings (unknown options, broken plugins, ...)."""
+
+
+class UnknownOptionWarning(OcpWarning):
+    """An option a method does not know was given; it is ignored."""
+
+
+class PluginWarning(OcpWarning):
+    """A plugin failed to load; the rest of the registry keeps working."""

@@ -1,0 +1,460 @@
+"""Validation of a problem and its compilation into CasADi functions.
+
+:func:`compile_problem` checks everything that can be checked without a solver
+and returns a :class:`ProblemModel`: the problem's functions as CasADi
+``Function`` objects (SX) with bounds as arrays.  Transcriptions work on the
+model only; they never call the user's methods themselves.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .errors import BoundsError, EvaluationError, ProblemDefinitionError, UnreachableTargetError
+from .problem import FreeTime, OptimalControlProblem, Variable
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-\.]*$")
+
+
+@dataclass
+class TimeSpec:
+    """A fixed or free time: ``fixed`` is a float for a fixed time, ``None`` when free."""
+
+    fixed: float | None
+    lower: float
+    upper: float
+    guess: float
+
+    @property
+    def free(self) -> bool:
+        return self.fixed is None
+
+
+@dataclass
+class ProblemModel:
+    """A validated problem: dimensions, bounds and CasADi functions."""
+
+    problem: OptimalControlProblem
+    name: str
+    state_names: list[str]
+    control_names: list[str]
+    parameter_names: list[str]
+    x_lo: np.ndarray
+    x_up: np.ndarray
+    u_lo: np.ndarray
+    u_up: np.ndarray
+    p_lo: np.ndarray
+    p_up: np.ndarray
+    x_scale_hint: np.ndarray
+    u_scale_hint: np.ndarray
+    p_scale_hint: np.ndarray
+    initial_index: np.ndarray
+    initial_value: np.ndarray
+    final_index: np.ndarray
+    final_value: np.ndarray
+    t0: TimeSpec
+    tf: TimeSpec
+    dynamics: ca.Function
+    running_cost: ca.Function | None
+    terminal_cost: ca.Function | None
+    path: ca.Function | None
+    path_lo: np.ndarray
+    path_up: np.ndarray
+    path_labels: list[str]
+    boundary: ca.Function | None
+    boundary_lo: np.ndarray
+    boundary_up: np.ndarray
+    boundary_labels: list[str]
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def nu(self) -> int:
+        return len(self.control_names)
+
+    @property
+    def np_(self) -> int:
+        return len(self.parameter_names)
+
+    @property
+    def n_path(self) -> int:
+        return len(self.path_lo)
+
+    @property
+    def n_boundary(self) -> int:
+        return len(self.boundary_lo)
+
+
+def _where(problem: OptimalControlProblem) -> str:
+    return f"problem {getattr(problem, 'name', type(problem).__name__)!r}"
+
+
+def _check_variables(problem, kind: str, variables: Sequence[Variable], seen: dict[str, str]):
+    where = _where(problem)
+    if isinstance(variables, (str, bytes)) or not isinstance(variables, (list, tuple)):
+        raise ProblemDefinitionError(
+            f"{where}: {kind} must be a list of ocp.Variable, got {type(variables).__name__}"
+        )
+    lo, up, sc = [], [], []
+    for i, v in enumerate(variables):
+        if not isinstance(v, Variable):
+            raise ProblemDefinitionError(
+                f"{where}: {kind}[{i}] is a {type(v).__name__}, not an ocp.Variable; "
+                f"declare it as ocp.Variable('name', lower=..., upper=...)"
+            )
+        if not isinstance(v.name, str) or not _NAME.match(v.name):
+            raise ProblemDefinitionError(
+                f"{where}: {kind}[{i}] has the invalid name {v.name!r}; use a letter followed "
+                "by letters, digits, '_', '-' or '.'"
+            )
+        if v.name in seen:
+            raise ProblemDefinitionError(
+                f"{where}: the name {v.name!r} is declared twice (as {seen[v.name]} and as "
+                f"{kind[:-1] if kind.endswith('s') else kind}); names must be unique"
+            )
+        seen[v.name] = kind[:-1] if kind.endswith("s") else kind
+        for label, b in (("lower", v.lower), ("upper", v.upper)):
+            try:
+                bf = float(b)
+            except (TypeError, ValueError):
+                raise BoundsError(
+                    f"{where}: the {label} bound of {v.name!r} is {b!r}, not a number"
+                ) from None
+            if math.isnan(bf):
+                raise BoundsError(
+                    f"{where}: the {label} bound of {v.name!r} is NaN; use -inf/inf for no bound"
+                )
+        if float(v.lower) > float(v.upper):
+            raise BoundsError(
+                f"{where}: {v.name!r} has lower bound {v.lower} > upper bound {v.upper}; "
+                "swap them or fix the typo"
+            )
+        if v.lower == math.inf or v.upper == -math.inf:
+            raise BoundsError(f"{where}: {v.name!r} has bounds [{v.lower}, {v.upper}] that admit no value")
+        if v.guess is not None:
+            g = float(v.guess)
+            if not math.isfinite(g):
+                raise ProblemDefinitionError(f"{where}: the guess of {v.name!r} is {g}, not finite")
+        if v.scale is not None and not (math.isfinite(float(v.scale)) and float(v.scale) > 0):
+            raise ProblemDefinitionError(
+                f"{where}: the scale of {v.name!r} is {v.scale}; it must be a positive finite number"
+            )
+        lo.append(float(v.lower))
+        up.append(float(v.upper))
+        sc.append(_scale_hint(v))
+    return np.array(lo, float), np.array(up, float), np.array(sc, float)
+
+
+def _scale_hint(v: Variable) -> float:
+    """A characteristic magnitude of a variable from its declared scale or bounds."""
+    if v.scale is not None:
+        return float(v.scale)
+    mags = [abs(float(b)) for b in (v.lower, v.upper) if math.isfinite(float(b))]
+    if mags and max(mags) > 0:
+        return max(mags)
+    if v.guess is not None and abs(float(v.guess)) > 0:
+        return abs(float(v.guess))
+    return 1.0
+
+
+def _fixed_values(problem, attr: str, names: list[str], lo, up):
+    where = _where(problem)
+    spec = getattr(problem, attr)
+    if spec is None:
+        spec = {}
+    if not hasattr(spec, "items"):
+        raise ProblemDefinitionError(
+            f"{where}: {attr} must be a dict of state name -> value, got {type(spec).__name__}"
+        )
+    idx, val = [], []
+    for key, value in spec.items():
+        if key not in names:
+            hint = ", ".join(names)
+            raise ProblemDefinitionError(
+                f"{where}: {attr} names {key!r}, which is not a state; the states are: {hint}"
+            )
+        try:
+            fv = float(value)
+        except (TypeError, ValueError):
+            raise ProblemDefinitionError(
+                f"{where}: {attr}[{key!r}] = {value!r} is not a number"
+            ) from None
+        if not math.isfinite(fv):
+            raise ProblemDefinitionError(
+                f"{where}: {attr}[{key!r}] = {fv} is not finite; omit the entry to leave it free"
+            )
+        i = names.index(key)
+        if fv < lo[i] or fv > up[i]:
+            raise UnreachableTargetError(
+                f"{where}: the fixed {attr} value {key} = {fv:g} lies outside the bounds of "
+                f"{key!r} [{lo[i]:g}, {up[i]:g}]; widen the bound or change the value"
+            )
+        idx.append(i)
+        val.append(fv)
+    order = np.argsort(idx)
+    return np.array(idx, int)[order], np.array(val, float)[order]
+
+
+def _time_spec(problem, attr: str) -> TimeSpec:
+    where = _where(problem)
+    spec = getattr(problem, attr)
+    if isinstance(spec, FreeTime):
+        lo, up = float(spec.lower), float(spec.upper)
+        if math.isnan(lo) or math.isnan(up):
+            raise BoundsError(f"{where}: the bounds of the free time {attr} contain NaN")
+        if lo > up:
+            raise BoundsError(
+                f"{where}: the free time {attr} has lower bound {lo} > upper bound {up}"
+            )
+        if not (math.isfinite(lo) or math.isfinite(up)):
+            raise BoundsError(
+                f"{where}: the free time {attr} needs at least one finite bound "
+                f"(e.g. ocp.FreeTime(lower=0, upper=100))"
+            )
+        g = spec.guess_value()
+        if not math.isfinite(g) or g < lo or g > up:
+            raise BoundsError(
+                f"{where}: the guess {g} of the free time {attr} lies outside its bounds [{lo}, {up}]"
+            )
+        return TimeSpec(None, lo, up, g)
+    try:
+        v = float(spec)
+    except (TypeError, ValueError):
+        raise ProblemDefinitionError(
+            f"{where}: {attr} must be a float or ocp.FreeTime(lower=, upper=, guess=), got {spec!r}"
+        ) from None
+    if not math.isfinite(v):
+        raise ProblemDefinitionError(f"{where}: {attr} = {v} is not finite")
+    return TimeSpec(v, v, v, v)
+
+
+def _call(problem, method: str, *args):
+    where = _where(problem)
+    try:
+        return getattr(problem, method)(*args)
+    except NotImplementedError as exc:
+        raise ProblemDefinitionError(str(exc)) from exc
+    except ProblemDefinitionError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - re-raised with context
+        hint = ""
+        if isinstance(exc, (TypeError, AttributeError)) and ("SX" in str(exc) or "numpy" in str(exc)
+                                                              or "ufunc" in str(exc)):
+            hint = " (use CasADi operations, e.g. ca.sin, ca.vertcat, not numpy/math functions)"
+        raise EvaluationError(
+            f"{where}: {method}() raised {type(exc).__name__}: {exc}{hint}"
+        ) from exc
+
+
+def _as_sx(problem, method: str, value, what: str) -> ca.SX:
+    where = _where(problem)
+    if isinstance(value, (list, tuple)):
+        try:
+            value = ca.vertcat(*value) if len(value) else ca.SX(0, 1)
+        except Exception as exc:  # noqa: BLE001
+            raise EvaluationError(f"{where}: {method}() returned a list that CasADi cannot stack: {exc}") from exc
+    if isinstance(value, np.ndarray):
+        value = ca.SX(ca.DM(value.astype(float)))
+    if isinstance(value, (int, float, np.floating, np.integer)):
+        value = ca.SX(float(value))
+    if isinstance(value, ca.DM):
+        value = ca.SX(value)
+    if isinstance(value, ca.MX):
+        raise EvaluationError(
+            f"{where}: {method}() returned a CasADi MX expression; write it with the SX "
+            "arguments it receives (do not create your own MX symbols)"
+        )
+    if not isinstance(value, ca.SX):
+        raise EvaluationError(
+            f"{where}: {method}() returned {type(value).__name__} for {what}; return a CasADi "
+            "expression built from its arguments"
+        )
+    if value.shape[1] != 1 and value.shape[0] == 1:
+        value = value.T
+    if value.shape[1] != 1:
+        raise EvaluationError(
+            f"{where}: {method}() returned a {value.shape[0]}x{value.shape[1]} matrix for {what}; "
+            "return a column vector"
+        )
+    return value
+
+
+def _constraint_list(problem, method: str, spec) -> tuple[list[ca.SX], list[float], list[float], list[str]]:
+    where = _where(problem)
+    if spec is None:
+        spec = []
+    if not isinstance(spec, (list, tuple)):
+        raise ProblemDefinitionError(
+            f"{where}: {method}() must return a list of (expression, lower, upper), "
+            f"got {type(spec).__name__}"
+        )
+    exprs, lo, up, labels = [], [], [], []
+    for i, item in enumerate(spec):
+        if not isinstance(item, (list, tuple)) or len(item) != 3:
+            raise ProblemDefinitionError(
+                f"{where}: {method}() item {i} is {item!r}; each item must be a tuple "
+                "(expression, lower, upper)"
+            )
+        e = _as_sx(problem, method, item[0], f"constraint {i}")
+        n = e.shape[0]
+        bl = np.broadcast_to(np.asarray(item[1], float).reshape(-1), (n,)) if np.size(item[1]) in (1, n) else None
+        bu = np.broadcast_to(np.asarray(item[2], float).reshape(-1), (n,)) if np.size(item[2]) in (1, n) else None
+        if bl is None or bu is None:
+            raise ProblemDefinitionError(
+                f"{where}: {method}() item {i} has {n} expressions but bounds of size "
+                f"{np.size(item[1])} and {np.size(item[2])}; give scalars or arrays of length {n}"
+            )
+        if np.any(np.isnan(bl)) or np.any(np.isnan(bu)):
+            raise BoundsError(f"{where}: {method}() item {i} has a NaN bound; use -inf/inf for none")
+        if np.any(bl > bu):
+            raise BoundsError(
+                f"{where}: {method}() item {i} has lower bound {bl.tolist()} > upper bound {bu.tolist()}"
+            )
+        exprs.append(e)
+        lo.extend(bl.tolist())
+        up.extend(bu.tolist())
+        labels.extend([f"{method}[{i}]" if n == 1 else f"{method}[{i}][{k}]" for k in range(n)])
+    return exprs, lo, up, labels
+
+
+def _scalar(problem, method: str, value) -> ca.SX:
+    e = _as_sx(problem, method, value, "the cost")
+    if e.shape != (1, 1):
+        raise EvaluationError(
+            f"{_where(problem)}: {method}() must return a scalar, got shape {e.shape[0]}x{e.shape[1]}"
+        )
+    return e
+
+
+def _function(problem, name: str, args: list[ca.SX], arg_names: list[str], out: ca.SX) -> ca.Function:
+    try:
+        return ca.Function(name, args, [out], arg_names, ["out"])
+    except Exception as exc:  # noqa: BLE001
+        raise EvaluationError(
+            f"{_where(problem)}: {name} depends on a symbol that is not one of its arguments "
+            f"(did it use another method's variables?): {exc}"
+        ) from exc
+
+
+def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
+    """Validate a problem and build its CasADi functions.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        (or a subclass) naming the offending quantity.
+    """
+    if isinstance(problem, type):
+        raise ProblemDefinitionError(
+            f"got the class {problem.__name__}, not a problem instance; pass {problem.__name__}()"
+        )
+    if not isinstance(problem, OptimalControlProblem):
+        raise ProblemDefinitionError(
+            f"expected an ocp.OptimalControlProblem, got {type(problem).__name__}"
+        )
+    where = _where(problem)
+    seen: dict[str, str] = {}
+    x_lo, x_up, x_sc = _check_variables(problem, "states", list(problem.states), seen)
+    u_lo, u_up, u_sc = _check_variables(problem, "controls", list(problem.controls), seen)
+    p_lo, p_up, p_sc = _check_variables(problem, "parameters", list(problem.parameters or []), seen)
+    if len(x_lo) == 0:
+        raise ProblemDefinitionError(f"{where}: declares no states; a problem needs at least one")
+    for v in problem.parameters or []:
+        if not (math.isfinite(v.lower) or math.isfinite(v.upper) or v.guess is not None):
+            pass  # allowed; guess defaults to 0
+    problem.check()  # problem-specific validation first: its messages are the most specific
+    xs = [v.name for v in problem.states]
+    us = [v.name for v in problem.controls]
+    ps = [v.name for v in problem.parameters or []]
+    i0, v0 = _fixed_values(problem, "initial", xs, x_lo, x_up)
+    i1, v1 = _fixed_values(problem, "final", xs, x_lo, x_up)
+    t0 = _time_spec(problem, "t0")
+    tf = _time_spec(problem, "tf")
+    if t0.upper >= tf.upper or (not t0.free and not tf.free and tf.fixed <= t0.fixed):
+        raise BoundsError(
+            f"{where}: the final time (at most {tf.upper:g}) must be able to exceed the initial "
+            f"time (at least {t0.lower:g}); check t0 and tf"
+        )
+    if tf.free and tf.lower < t0.lower and not t0.free:
+        tf = TimeSpec(None, t0.fixed, tf.upper, max(tf.guess, t0.fixed))
+    if tf.guess <= t0.guess:
+        raise BoundsError(
+            f"{where}: the guess of tf ({tf.guess:g}) is not after the guess of t0 ({t0.guess:g})"
+        )
+
+    nx, nu, npar = len(xs), len(us), len(ps)
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", nu)
+    p = ca.SX.sym("p", npar)
+    t = ca.SX.sym("t")
+    T0, TF = ca.SX.sym("t0"), ca.SX.sym("tf")
+    X0, XF = ca.SX.sym("x0", nx), ca.SX.sym("xf", nx)
+
+    f = _as_sx(problem, "dynamics", _call(problem, "dynamics", x, u, t, p), "the state derivative")
+    if f.shape[0] != nx:
+        raise EvaluationError(
+            f"{where}: dynamics() returned {f.shape[0]} components but the problem has "
+            f"{nx} states ({', '.join(xs)}); return one derivative per state, in order"
+        )
+    xu_args, xu_names = [x, u, t, p], ["x", "u", "t", "p"]
+    bd_args, bd_names = [T0, X0, TF, XF, p], ["t0", "x0", "tf", "xf", "p"]
+    F = _function(problem, "dynamics", xu_args, xu_names, f)
+
+    Lexpr = _scalar(problem, "running_cost", _call(problem, "running_cost", x, u, t, p))
+    L = None if Lexpr.is_zero() else _function(problem, "running_cost", xu_args, xu_names, Lexpr)
+    Pexpr = _scalar(problem, "terminal_cost", _call(problem, "terminal_cost", T0, X0, TF, XF, p))
+    Phi = None if Pexpr.is_zero() else _function(problem, "terminal_cost", bd_args, bd_names, Pexpr)
+    if L is None and Phi is None:
+        pass  # a feasibility problem is allowed
+
+    gx, glo, gup, glab = _constraint_list(problem, "path_constraints",
+                                          _call(problem, "path_constraints", x, u, t, p))
+    G = _function(problem, "path_constraints", xu_args, xu_names, ca.vertcat(*gx)) if gx else None
+    ex, elo, eup, elab = _constraint_list(problem, "boundary_constraints",
+                                          _call(problem, "boundary_constraints", T0, X0, TF, XF, p))
+    E = _function(problem, "boundary_constraints", bd_args, bd_names, ca.vertcat(*ex)) if ex else None
+
+    return ProblemModel(
+        problem=problem, name=getattr(problem, "name", type(problem).__name__),
+        state_names=xs, control_names=us, parameter_names=ps,
+        x_lo=x_lo, x_up=x_up, u_lo=u_lo, u_up=u_up, p_lo=p_lo, p_up=p_up,
+        x_scale_hint=x_sc, u_scale_hint=u_sc, p_scale_hint=p_sc,
+        initial_index=i0, initial_value=v0, final_index=i1, final_value=v1,
+        t0=t0, tf=tf, dynamics=F, running_cost=L, terminal_cost=Phi,
+        path=G, path_lo=np.array(glo, float), path_up=np.array(gup, float), path_labels=glab,
+        boundary=E, boundary_lo=np.array(elo, float), boundary_up=np.array(eup, float),
+        boundary_labels=elab,
+    )
+
+
+def hamiltonian_function(model: ProblemModel) -> ca.Function:
+    """H(x, u, t, p, lam) = L + lam^T f, a CasADi function (used for optimality checks)."""
+    x = ca.SX.sym("x", model.nx)
+    u = ca.SX.sym("u", model.nu)
+    p = ca.SX.sym("p", model.np_)
+    t = ca.SX.sym("t")
+    lam = ca.SX.sym("lam", model.nx)
+    H = ca.dot(lam, model.dynamics(x, u, t, p))
+    if model.running_cost is not None:
+        H = H + model.running_cost(x, u, t, p)
+    return ca.Function("hamiltonian", [x, u, t, p, lam], [H])
+
+
+def describe(model: ProblemModel) -> dict[str, Any]:
+    """A short dictionary describing the model (for logs and reports)."""
+    return {
+        "states": model.state_names, "controls": model.control_names,
+        "parameters": model.parameter_names, "path_constraints": model.n_path,
+        "boundary_constraints": model.n_boundary,
+        "t0": "free" if model.t0.free else model.t0.fixed,
+        "tf": "free" if model.tf.free else model.tf.fixed,
+    }

@@ -1,0 +1,210 @@
+"""The abstract optimal control problem in Bolza form.
+
+A problem is a subclass of :class:`OptimalControlProblem` that declares its
+variables and bounds as attributes and its functions as methods written with
+CasADi operations::
+
+    class DoubleIntegrator(ocp.OptimalControlProblem):
+        name = "double-integrator"
+        states = [ocp.Variable("x", lower=-10, upper=10), ocp.Variable("v")]
+        controls = [ocp.Variable("u", lower=-1, upper=1)]
+        initial = {"x": 0.0, "v": 0.0}
+        final = {"x": 1.0, "v": 0.0}
+        tf = ocp.FreeTime(lower=0.5, upper=10.0, guess=3.0)
+
+        def dynamics(self, x, u, t, p):
+            return ca.vertcat(x[1], u[0])
+
+        def terminal_cost(self, t0, x0, tf, xf, p):
+            return tf
+
+The problem is
+
+    minimise   Phi(t0, x(t0), tf, x(tf), p) + int_{t0}^{tf} L(x, u, t, p) dt
+    subject to x' = f(x, u, t, p),
+               g_lo <= g(x, u, t, p) <= g_up            (path constraints)
+               e_lo <= e(t0, x(t0), tf, x(tf), p) <= e_up (boundary constraints)
+               variable bounds, fixed initial/final values.
+
+This module depends on numpy and casadi only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping, Sequence
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A state, control or static parameter.
+
+    Parameters
+    ----------
+    name : str
+        Identifier, unique within the problem.
+    lower, upper : float
+        Bounds (``-inf``/``inf`` for none).
+    guess : float, optional
+        A constant initial guess (used where the problem gives no other guess).
+    scale : float, optional
+        A characteristic magnitude; overrides the automatic scaling.
+    unit, description : str
+        Free text used in plots and reports.
+    """
+
+    name: str
+    lower: float = -math.inf
+    upper: float = math.inf
+    guess: float | None = None
+    scale: float | None = None
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class FreeTime:
+    """A free initial or final time with bounds and a guess.
+
+    Parameters
+    ----------
+    lower, upper : float
+        Bounds of the time.
+    guess : float, optional
+        Initial guess; default the midpoint of finite bounds.
+    """
+
+    lower: float = 0.0
+    upper: float = math.inf
+    guess: float | None = None
+
+    def guess_value(self) -> float:
+        """The guess, or a value derived from the bounds."""
+        if self.guess is not None:
+            return float(self.guess)
+        if math.isfinite(self.upper):
+            return 0.5 * (self.lower + self.upper)
+        return self.lower + 1.0
+
+
+@dataclass
+class Method:
+    """A recommended default method of a problem (used when the caller names none)."""
+
+    transcription: str = "lg"
+    nodes: int | None = None
+    intervals: int = 1
+    solver: str = "ipopt"
+    options: dict = field(default_factory=dict)
+
+
+class OptimalControlProblem:
+    """Base class of every optimal control problem.
+
+    Subclasses set the class (or instance) attributes and override the
+    methods they need.  Every method receives CasADi column vectors ``x``,
+    ``u``, ``p`` in declaration order and a scalar time ``t``.
+
+    Attributes
+    ----------
+    name : str
+        Registry name of the problem.
+    states, controls, parameters : list of Variable
+        Declarations in order; ``parameters`` are static decision variables.
+    initial, final : dict
+        Fixed initial / final state values by name; missing names are free.
+    t0, tf : float or FreeTime
+        Initial and final time, fixed or free.
+    sense : {"min", "max"}
+        How the problem states its objective.  ocpkit always minimises
+        ``terminal_cost + integral running_cost``; a maximisation problem
+        returns the negated quantity and sets ``sense = "max"`` so reports
+        show the objective as the problem states it.
+    published_optimum : float, optional
+        Reference optimum in the problem's own sense, with ``source``.
+    """
+
+    name: ClassVar[str] = "unnamed"
+    states: Sequence[Variable] = ()
+    controls: Sequence[Variable] = ()
+    parameters: Sequence[Variable] = ()
+    initial: Mapping[str, float] = {}
+    final: Mapping[str, float] = {}
+    t0: float | FreeTime = 0.0
+    tf: float | FreeTime = 1.0
+
+    # Metadata used by the library, the CLI and the benchmark suite.
+    sense: str = "min"
+    published_optimum: float | None = None
+    published_final_time: float | None = None
+    source: str = ""
+    tolerance: float = 1e-6
+    default_method: Method | None = None
+    description: str = ""
+    plot_groups: Mapping[str, Sequence[str]] = {}
+    trajectory_3d: Sequence[str] | None = None
+
+    # -- the functions of the problem -------------------------------------------------
+    def dynamics(self, x, u, t, p):
+        """Right-hand side f(x, u, t, p) of x' = f; returns a vector of len(states)."""
+        raise NotImplementedError(
+            f"problem {self.name!r} defines no dynamics(self, x, u, t, p); "
+            "override it to return the state derivative (a CasADi vector)"
+        )
+
+    def running_cost(self, x, u, t, p):
+        """Lagrange integrand L(x, u, t, p); default 0."""
+        return 0
+
+    def terminal_cost(self, t0, x0, tf, xf, p):
+        """Mayer term Phi(t0, x0, tf, xf, p); default 0."""
+        return 0
+
+    def path_constraints(self, x, u, t, p) -> list[tuple[Any, float, float]]:
+        """Path constraints as a list of ``(expression, lower, upper)``; default none."""
+        return []
+
+    def boundary_constraints(self, t0, x0, tf, xf, p) -> list[tuple[Any, float, float]]:
+        """Boundary constraints as a list of ``(expression, lower, upper)``; default none."""
+        return []
+
+    def guess(self) -> Mapping[str, Any] | None:
+        """Optional initial guess.
+
+        Returns a mapping with any of the keys ``"t"`` (times, array),
+        ``"states"`` and ``"controls"`` (mappings name -> array over ``"t"`` or
+        a constant), ``"parameters"`` (name -> value), ``"t0"``, ``"tf"``.
+        Anything missing is filled by the default guess: states linear between
+        their boundary values, controls at their declared guess or the middle of
+        their bounds.
+        """
+        return None
+
+    def check(self) -> None:
+        """Problem-specific validation run before transcription; raise on bad input."""
+
+    # -- helpers -------------------------------------------------------------------------
+    def objective_in_problem_sense(self, value: float) -> float:
+        """Convert the minimised objective back into the problem's own sense."""
+        return -value if self.sense == "max" else value
+
+    @property
+    def state_names(self) -> list[str]:
+        return [v.name for v in self.states]
+
+    @property
+    def control_names(self) -> list[str]:
+        return [v.name for v in self.controls]
+
+    @property
+    def parameter_names(self) -> list[str]:
+        return [v.name for v in self.parameters]
+
+    def settings(self) -> dict[str, Any]:
+        """The constructor settings of this instance (for reports and reproducibility)."""
+        return dict(getattr(self, "_settings", {}))
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{k}={v!r}" for k, v in self.settings().items())
+        return f"{type(self).__name__}({s})"

@@ -1,0 +1,320 @@
+"""The solution of an optimal control problem.
+
+A :class:`Solution` holds the transcribed trajectory at the nodes, a piecewise
+polynomial representation for interpolation (one :class:`Segment` per mesh
+interval), the normalised status, statistics, and (when the backend returns
+multipliers) costate estimates.  :meth:`Solution.verify` checks it a
+posteriori; :meth:`Solution.save` / :func:`ocp.load_solution` round-trip it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .nlp import SUCCESS_STATUSES
+
+
+@dataclass
+class Segment:
+    """One mesh interval: Lagrange interpolants of states and controls.
+
+    ``state_times``/``state_values`` (n_s, nx) support the state polynomial,
+    ``control_times``/``control_values`` (n_c, nu) the control polynomial.
+    """
+
+    t_start: float
+    t_end: float
+    state_times: np.ndarray
+    state_values: np.ndarray
+    control_times: np.ndarray
+    control_values: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Segment":
+        return cls(
+            float(d["t_start"]), float(d["t_end"]),
+            np.asarray(d["state_times"], float), np.asarray(d["state_values"], float).reshape(len(d["state_times"]), -1),
+            np.asarray(d["control_times"], float), np.asarray(d["control_values"], float).reshape(len(d["control_times"]), -1),
+        )
+
+
+class _NamedArrays(dict):
+    """A dict name -> array that reports which names exist when a key is missing."""
+
+    def __missing__(self, key):
+        raise KeyError(f"{key!r} is not one of {', '.join(self.keys()) or 'no names'}")
+
+
+@dataclass
+class Solution:
+    """Result of :func:`ocp.solve`.
+
+    Attributes
+    ----------
+    objective : float
+        The objective in the problem's own sense (a maximisation problem
+        reports the maximised quantity).
+    final_time, initial_time : float
+    status : str
+        One of :data:`ocp.nlp.STATUSES`.
+    success : bool
+    t : ndarray
+        Times of the nodes (all state points, increasing).
+    states, controls : dict of name -> ndarray
+        Values at ``t`` (controls at nodes that are not collocation points come
+        from the interval's control polynomial, clipped to the bounds).
+    parameters : dict of name -> float
+    costates : dict of name -> ndarray or None
+        Costate estimates at ``t`` (when the backend returns multipliers and the
+        transcription provides a mapping).
+    stats : dict
+        ``iterations``, ``wall_time_s``, ``solve_time_s``, ``build_time_s``,
+        ``n_variables``, ``n_constraints``, ...
+    """
+
+    problem_name: str
+    transcription: str
+    solver: str
+    status: str
+    message: str
+    objective_min: float
+    sense: str
+    t: np.ndarray
+    state_names: list[str]
+    control_names: list[str]
+    parameter_names: list[str]
+    state_values: np.ndarray
+    control_values_colloc: np.ndarray
+    colloc_index: np.ndarray
+    parameter_values: np.ndarray
+    t0: float
+    tf: float
+    segments: list[Segment]
+    x_lo: np.ndarray
+    x_up: np.ndarray
+    u_lo: np.ndarray
+    u_up: np.ndarray
+    costate_values: np.ndarray | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    log: str = ""
+    extras: dict[str, Any] = field(default_factory=dict)
+    verification: dict[str, Any] | None = None
+    transforms: list[dict] = field(default_factory=list)
+
+    def __post_init__(self):
+        self._model = None
+
+    # -- contract fields ------------------------------------------------------------
+    @property
+    def objective(self) -> float:
+        return -self.objective_min if self.sense == "max" else self.objective_min
+
+    @property
+    def final_time(self) -> float:
+        return self.tf
+
+    @property
+    def initial_time(self) -> float:
+        return self.t0
+
+    @property
+    def success(self) -> bool:
+        return self.status in SUCCESS_STATUSES
+
+    @property
+    def states(self) -> dict[str, np.ndarray]:
+        return _NamedArrays({n: self.state_values[:, i] for i, n in enumerate(self.state_names)})
+
+    @property
+    def controls(self) -> dict[str, np.ndarray]:
+        U = self.control_values_at_nodes()
+        return _NamedArrays({n: U[:, i] for i, n in enumerate(self.control_names)})
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        return {n: float(self.parameter_values[i]) for i, n in enumerate(self.parameter_names)}
+
+    @property
+    def costates(self) -> dict[str, np.ndarray] | None:
+        if self.costate_values is None:
+            return None
+        return _NamedArrays({n: self.costate_values[:, i] for i, n in enumerate(self.state_names)})
+
+    @property
+    def t_controls(self) -> np.ndarray:
+        """Times of the collocation points (where the control variables live)."""
+        return self.t[self.colloc_index]
+
+    # -- model link --------------------------------------------------------------------
+    def attach(self, model) -> "Solution":
+        """Link the compiled problem (needed by :meth:`verify` and the Hamiltonian)."""
+        self._model = model
+        return self
+
+    @property
+    def model(self):
+        return self._model
+
+    # -- values --------------------------------------------------------------------------
+    def control_values_at_nodes(self) -> np.ndarray:
+        nu = len(self.control_names)
+        U = np.full((len(self.t), nu), np.nan)
+        if nu == 0:
+            return U
+        U[self.colloc_index] = self.control_values_colloc
+        missing = np.setdiff1d(np.arange(len(self.t)), self.colloc_index)
+        if missing.size:
+            U[missing] = self.interpolate(self.t[missing])["controls_array"]
+        return U
+
+    def interpolate(self, t) -> dict[str, Any]:
+        """States and controls at arbitrary times ``t`` (scalar or array).
+
+        Returns a dict with ``"t"``, ``"states"`` and ``"controls"`` (name ->
+        array) and the raw arrays ``"states_array"`` (n, nx) and
+        ``"controls_array"`` (n, nu).  Times outside [t0, tf] are clipped.
+        """
+        from transcriptions.nodes import interpolation_matrix
+
+        tt = np.atleast_1d(np.asarray(t, float))
+        tt = np.clip(tt, self.t0, self.tf)
+        nx, nu = len(self.state_names), len(self.control_names)
+        Xo = np.zeros((tt.size, nx))
+        Uo = np.zeros((tt.size, nu))
+        ends = np.array([s.t_end for s in self.segments])
+        which = np.minimum(np.searchsorted(ends, tt, side="left"), len(self.segments) - 1)
+        for k in np.unique(which):
+            seg = self.segments[k]
+            sel = which == k
+            Xo[sel] = _interp(seg.state_times, seg.state_values, tt[sel], seg, interpolation_matrix)
+            if nu and len(seg.control_times):
+                Uo[sel] = _interp(seg.control_times, seg.control_values, tt[sel], seg, interpolation_matrix)
+        if nu:
+            Uo = np.clip(Uo, self.u_lo, self.u_up)
+        return {
+            "t": tt,
+            "states": {n: Xo[:, i] for i, n in enumerate(self.state_names)},
+            "controls": {n: Uo[:, i] for i, n in enumerate(self.control_names)},
+            "states_array": Xo, "controls_array": Uo,
+        }
+
+    def control_function(self):
+        """u(t) as a fast callable for scalar ``t``, returning an array of shape (nu,).
+
+        The interval's control polynomial (barycentric form), clipped to the bounds.
+        """
+        from transcriptions.nodes import barycentric_weights
+
+        ends = np.array([s.t_end for s in self.segments])
+        parts = []
+        for seg in self.segments:
+            a, b = seg.t_start, seg.t_end
+            span = (b - a) if b > a else 1.0
+            xs = 2.0 * (np.asarray(seg.control_times) - a) / span - 1.0
+            w = barycentric_weights(xs) if len(xs) > 1 else np.ones(len(xs))
+            parts.append((a, span, xs, w, np.asarray(seg.control_values)))
+        lo, up = self.u_lo, self.u_up
+        nu = len(self.control_names)
+
+        def u(t: float) -> np.ndarray:
+            if nu == 0:
+                return np.zeros(0)
+            k = min(int(np.searchsorted(ends, t, side="left")), len(parts) - 1)
+            a, span, xs, w, vals = parts[k]
+            if len(xs) == 1:
+                return np.clip(vals[0], lo, up)
+            y = 2.0 * (t - a) / span - 1.0
+            d = y - xs
+            hit = np.flatnonzero(d == 0.0)
+            if hit.size:
+                return np.clip(vals[hit[0]], lo, up)
+            r = w / d
+            return np.clip((r @ vals) / r.sum(), lo, up)
+        return u
+
+    # -- checks ---------------------------------------------------------------------------
+    def verify(self, rtol: float = 1e-9, atol: float = 1e-9, refresh: bool = False) -> dict[str, Any]:
+        """A-posteriori check (see :func:`ocp.verify.verify_solution`); cached."""
+        if self.verification is not None and not refresh:
+            return self.verification
+        if self._model is None:
+            raise RuntimeError(
+                "this solution is not linked to its problem (loaded from a file?); "
+                "call sol.attach(ocp.compile_problem(problem)) first"
+            )
+        from .verify import verify_solution
+
+        self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol)
+        return self.verification
+
+    def hamiltonian(self) -> np.ndarray | None:
+        """The Hamiltonian L + lambda^T f at the collocation points (None without costates)."""
+        if self.costate_values is None or self._model is None:
+            return None
+        from .model import hamiltonian_function
+
+        H = hamiltonian_function(self._model)
+        c = self.colloc_index
+        n = len(c)
+        P = np.tile(self.parameter_values[:, None], (1, n))
+        return np.asarray(H.map(n)(self.state_values[c].T, self.control_values_colloc.T,
+                                   self.t[c][None, :], P, self.costate_values[c].T)).reshape(-1)
+
+    # -- output ---------------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        v = self.verification or {}
+        return {
+            "problem": self.problem_name, "transcription": self.transcription, "solver": self.solver,
+            "nodes": self.stats.get("nodes"), "status": self.status, "success": self.success,
+            "objective": _num(self.objective), "final_time": _num(self.tf),
+            "terminal_error": _num(v.get("terminal_error", math.nan)),
+            "max_path_violation": _num(v.get("max_path_violation", math.nan)),
+            "propagation_error": _num(v.get("propagation_error", math.nan)),
+            "iterations": int(self.stats.get("iterations", 0)),
+            "wall_time_s": _num(self.stats.get("wall_time_s", math.nan)),
+            "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
+            "n_variables": int(self.stats.get("n_variables", 0)),
+            "n_constraints": int(self.stats.get("n_constraints", 0)),
+        }
+
+    def plot(self, directory) -> list[str]:
+        """Write figures (states, controls; position/speed/3-D where the problem has them)."""
+        from .plotting import plot_solution
+
+        return plot_solution(self, directory)
+
+    def save(self, path) -> None:
+        """Write the solution to ``path`` (JSON, versioned, atomic)."""
+        from .io import save_solution
+
+        save_solution(self, path)
+
+    def __repr__(self) -> str:
+        return (f"Solution(problem={self.problem_name!r}, transcription={self.transcription!r}, "
+                f"solver={self.solver!r}, status={self.status!r}, objective={self.objective:.10g}, "
+                f"final_time={self.tf:.10g})")
+
+
+def _num(v):
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _interp(times, values, tt, seg, interpolation_matrix):
+    if len(times) == 1:
+        return np.repeat(values[:1], len(tt), axis=0)
+    a, b = seg.t_start, seg.t_end
+    span = (b - a) if b > a else 1.0
+    xs = 2.0 * (np.asarray(times) - a) / span - 1.0
+    ys = 2.0 * (tt - a) / span - 1.0
+    return interpolation_matrix(xs, ys) @ values

@@ -1,0 +1,190 @@
+"""The solve front end: the one place that knows every stage.
+
+    problem -> transforms.apply -> compile (validate) -> Transcription.transcribe -> NLP
+            -> Backend.solve -> NLPResult -> Solution -> verify -> transforms.invert
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Sequence
+
+from . import registry
+from .errors import MethodOptionError, ProblemDefinitionError, UnknownNameError
+from .model import compile_problem
+from .problem import OptimalControlProblem
+
+
+def resolve_problem(problem: Any, **settings: Any) -> OptimalControlProblem:
+    """A problem instance from an instance, a class or a registry name (+ settings)."""
+    if isinstance(problem, str):
+        problem = registry.get("problems", problem)
+    if isinstance(problem, type):
+        if not issubclass(problem, OptimalControlProblem):
+            raise ProblemDefinitionError(f"{problem.__name__} is not an ocp.OptimalControlProblem subclass")
+        try:
+            problem = problem(**settings)
+        except TypeError as exc:
+            raise ProblemDefinitionError(f"cannot create problem {problem.__name__}: {exc}") from exc
+    elif settings:
+        raise ProblemDefinitionError("settings can only be given with a problem name or class")
+    if not isinstance(problem, OptimalControlProblem):
+        raise ProblemDefinitionError(
+            f"expected an ocp.OptimalControlProblem (instance, class or name), got {type(problem).__name__}"
+        )
+    return problem
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, (list, tuple)) and name == "nodes":
+            for v in value:
+                _check_int(name, v, minimum)
+            return
+        raise MethodOptionError(f"{name} must be a whole number >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise MethodOptionError(f"{name} must be >= {minimum}, got {value}")
+
+
+def resolve_transcription(transcription: Any, nodes=None, intervals=None, mesh=None, options=None):
+    """A transcription instance from a name, class or instance."""
+    options = dict(options or {})
+    if isinstance(transcription, str):
+        transcription = registry.get("transcriptions", transcription)
+    if isinstance(transcription, type):
+        kw = {}
+        if nodes is not None:
+            kw["nodes"] = nodes
+        if intervals is not None:
+            kw["intervals"] = intervals
+        if mesh is not None:
+            kw["mesh"] = mesh
+        return transcription(**kw, **options)
+    if nodes is not None or intervals is not None or mesh is not None or options:
+        raise MethodOptionError(
+            "nodes/intervals/mesh/transcription options go with a transcription name or class, "
+            "not with an already configured instance"
+        )
+    if not hasattr(transcription, "transcribe"):
+        raise UnknownNameError(
+            f"transcription must be a name, a Transcription class or instance, got {transcription!r}"
+        )
+    return transcription
+
+
+def resolve_solver(solver: Any, options: dict | None = None):
+    """A backend instance from a name, class or instance."""
+    options = dict(options or {})
+    if isinstance(solver, str):
+        solver = registry.get("solvers", solver)
+    if isinstance(solver, type):
+        return solver(**options)
+    if options:
+        for k, v in options.items():
+            solver.options[k] = v
+    if not hasattr(solver, "solve"):
+        raise UnknownNameError(f"solver must be a name, a Backend class or instance, got {solver!r}")
+    return solver
+
+
+def resolve_transforms(transforms: Sequence[Any] | None) -> list:
+    out = []
+    for t in transforms or []:
+        if isinstance(t, str):
+            t = registry.get("transforms", t)
+        if isinstance(t, type):
+            t = t()
+        for attr in ("apply", "invert"):
+            if not callable(getattr(t, attr, None)):
+                raise UnknownNameError(f"transform {t!r} has no {attr}() method")
+        out.append(t)
+    return out
+
+
+def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
+          solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
+          options: dict | None = None, transcription_options: dict | None = None,
+          transforms: Sequence[Any] | None = None, guess: dict | None = None,
+          progress: Callable[[int, float, float, dict], None] | None = None,
+          verify: bool = True, **solver_options: Any):
+    """Solve an optimal control problem by direct transcription.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem, class or str
+        The problem (a registry name uses its default settings).
+    transcription : str, class or instance, optional
+        ``"lg"`` (default unless the problem recommends another), ...
+    nodes : int or sequence of int, optional
+        Nodes per interval (collocation points for pseudospectral methods,
+        segments for low-order methods).
+    solver : str, class or instance, optional
+        ``"ipopt"`` (default), ...
+    intervals : int, optional
+        Number of uniform mesh intervals (default 1).
+    mesh : sequence of float, optional
+        Relative interval lengths (overrides ``intervals``).
+    options, **solver_options
+        Backend options (e.g. ``tol=1e-10``, ``max_iter=500``).
+    transcription_options : dict, optional
+        Transcription options (e.g. ``{"scale": False}``).
+    transforms : sequence, optional
+        Problem transforms applied before transcription, inverted after.
+    guess : dict, optional
+        Initial guess overriding ``problem.guess()`` (same format).
+    progress : callable, optional
+        Called each iteration as ``progress(iteration, objective, infeasibility, extras)``.
+    verify : bool
+        Run the a-posteriori check (default True).
+
+    Returns
+    -------
+    Solution
+    """
+    t_start = time.perf_counter()
+    user_problem = resolve_problem(problem)
+    dm = getattr(user_problem, "default_method", None)
+    if transcription is None:
+        transcription = dm.transcription if dm is not None else "lg"
+        if dm is not None and nodes is None and intervals is None and mesh is None:
+            nodes, intervals = dm.nodes, dm.intervals
+            merged = dict(dm.options)
+            merged.update(options or {})
+            options = merged
+    if solver is None:
+        solver = dm.solver if dm is not None else "ipopt"
+    _check_int("nodes", nodes, 1)
+    _check_int("intervals", intervals, 1)
+    solver_opts = dict(options or {})
+    solver_opts.update(solver_options)
+
+    tr = resolve_transcription(transcription, nodes, intervals, mesh, transcription_options)
+    backend = resolve_solver(solver, solver_opts)
+    chain = resolve_transforms(transforms)
+
+    prob = user_problem
+    inverse = []
+    for t in chain:
+        if hasattr(t, "accepts") and not t.accepts(prob):
+            raise ProblemDefinitionError(
+                f"transform {getattr(t, 'name', type(t).__name__)!r} does not accept problem {prob.name!r}"
+            )
+        prob, data = t.apply(prob)
+        inverse.append((t, data))
+
+    model = compile_problem(prob)
+    tp = tr.transcribe(model, guess)
+    result = backend.solve(tp.nlp, progress=progress)
+    wall = time.perf_counter() - t_start
+    sol = tp.solution(result, wall_time=wall)
+    sol.stats["transcription_options"] = str(tr.describe())
+    sol.stats["solver_options"] = str(backend.describe())
+    for t, data in reversed(inverse):
+        sol = t.invert(sol, data)
+    if inverse:
+        sol.attach(compile_problem(user_problem))
+    if verify:
+        sol.verify()
+    return sol

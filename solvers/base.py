@@ -1,0 +1,66 @@
+"""The backend base class.
+
+A backend receives an :class:`ocp.nlp.NLP` (never a problem or a
+transcription) and returns an :class:`ocp.nlp.NLPResult` whose status is one
+of :data:`ocp.nlp.STATUSES`.  Capabilities are class attributes the front end
+checks before solving; options are declared in ``option_defaults`` and an
+unknown option gives a warning that lists the known ones.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+from ocp.errors import UnknownOptionWarning
+from ocp.nlp import NLP, NLPResult, ProgressCallback
+
+
+class Backend:
+    """Base class of NLP backends.
+
+    Class attributes
+    ----------------
+    name : str
+        Registry name.
+    needs_hessian : bool
+        Uses second derivatives of the Lagrangian.
+    handles_bounds : bool
+        Takes variable bounds natively.
+    returns_multipliers : bool
+        Returns constraint multipliers (needed for costates).
+    option_defaults : dict
+        Known options and their defaults.
+    passthrough_options : bool
+        When True, unknown options are passed to the native solver (after
+        its own validation) instead of warned about.
+    """
+
+    name: str = "base"
+    needs_hessian: bool = False
+    handles_bounds: bool = True
+    returns_multipliers: bool = False
+    option_defaults: dict[str, Any] = {}
+    passthrough_options: bool = False
+
+    def __init__(self, **options: Any):
+        self.options = dict(self.option_defaults)
+        self.native_options: dict[str, Any] = {}
+        for key, value in options.items():
+            if key in self.option_defaults:
+                self.options[key] = value
+            elif self.passthrough_options:
+                self.native_options[key] = value
+            else:
+                warnings.warn(
+                    f"solver {self.name!r} has no option {key!r} (ignored); its options are: "
+                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
+                    UnknownOptionWarning, stacklevel=3,
+                )
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        """Solve ``nlp``; never raise for a solver failure (return a status instead)."""
+        raise NotImplementedError(f"backend {self.name!r} must implement solve(nlp, progress)")
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, **self.options, **self.native_options}

@@ -1,0 +1,191 @@
+"""IPOPT through ``casadi.nlpsol`` with exact sparse derivatives (MUMPS, bundled with CasADi)."""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from contextlib import redirect_stdout
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ocp.nlp import NLP, NLPResult, ProgressCallback
+
+from .base import Backend
+
+#: IPOPT's ``return_status`` strings (as CasADi reports them) -> normalised status.
+STATUS_MAP = {
+    "Solve_Succeeded": "optimal",
+    "Solved_To_Acceptable_Level": "acceptable",
+    "Feasible_Point_Found": "acceptable",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Search_Direction_Becomes_Too_Small": "numerical_error",
+    "Diverging_Iterates": "unbounded",
+    "User_Requested_Stop": "interrupted",
+    "Maximum_Iterations_Exceeded": "max_iterations",
+    "Maximum_CpuTime_Exceeded": "max_time",
+    "Maximum_WallTime_Exceeded": "max_time",
+    "Restoration_Failed": "numerical_error",
+    "Error_In_Step_Computation": "numerical_error",
+    "Invalid_Number_Detected": "numerical_error",
+    "Not_Enough_Degrees_Of_Freedom": "error",
+    "Invalid_Problem_Definition": "error",
+    "Invalid_Option": "error",
+    "Unrecoverable_Exception": "error",
+    "NonIpopt_Exception_Thrown": "error",
+    "Insufficient_Memory": "error",
+    "Internal_Error": "error",
+}
+
+
+def map_status(native: str) -> str:
+    """Normalised status of an IPOPT return status (unknown codes map to ``"error"``)."""
+    return STATUS_MAP.get(str(native), "error")
+
+
+class _Progress(ca.Callback):
+    """An nlpsol iteration callback forwarding (iteration, objective, infeasibility)."""
+
+    def __init__(self, nlp: NLP, report: ProgressCallback):
+        ca.Callback.__init__(self)
+        self._nx, self._ng = nlp.n, nlp.m
+        self._lbg, self._ubg, self._fs = nlp.lbg, nlp.ubg, nlp.f_scale
+        self._report = report
+        self._it = 0
+        self.last_x = None
+        self.construct("ocpkit_progress", {"enable_fd": False})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n in ("f",):
+            return ca.Sparsity.dense(1)
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self._nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self._ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        x = np.asarray(arg[0]).reshape(-1)
+        f = float(arg[1]) * self._fs
+        g = np.asarray(arg[2]).reshape(-1)
+        self.last_x = x.copy()
+        inf = float(np.max(np.maximum(0, np.maximum(self._lbg - g, g - self._ubg)), initial=0.0))
+        self._report(self._it, f, inf, {})
+        self._it += 1
+        return [0]
+
+
+class Ipopt(Backend):
+    """IPOPT via CasADi (``"ipopt"``).
+
+    Options
+    -------
+    tol : float
+        IPOPT's convergence tolerance (default 1e-8).
+    max_iter : int
+        Iteration limit (default 3000).
+    print_level : int
+        IPOPT's print level (default 0; the log is captured in the result).
+    hessian : {"exact", "limited-memory"}
+    warm_start : bool
+        Use the multipliers in the NLP (``lam_g0``/``lam_x0``) and IPOPT's warm-start options.
+
+    Any other option is passed to IPOPT as ``ipopt.<name>`` (IPOPT validates it).
+    """
+
+    name = "ipopt"
+    needs_hessian = True
+    handles_bounds = True
+    returns_multipliers = True
+    passthrough_options = True
+    option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
+                       "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None}
+
+    def _ipopt_options(self) -> dict[str, Any]:
+        o = self.options
+        opts = {"tol": float(o["tol"]), "max_iter": int(o["max_iter"]),
+                "print_level": int(o["print_level"]), "sb": "yes",
+                "mu_strategy": o["mu_strategy"], "linear_solver": "mumps"}
+        if o["hessian"] != "exact":
+            opts["hessian_approximation"] = "limited-memory"
+        if o["max_wall_time"] is not None:
+            opts["max_wall_time"] = float(o["max_wall_time"])
+        if o["warm_start"]:
+            opts.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+                         "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
+        opts.update(self.native_options)
+        return opts
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        opts: dict[str, Any] = {"ipopt": self._ipopt_options(), "print_time": False,
+                                "error_on_fail": False}
+        cb = None
+        if progress is not None:
+            cb = _Progress(nlp, progress)
+            opts["iteration_callback"] = cb
+        t_start = time.perf_counter()
+        buf = io.StringIO()
+        try:
+            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g}, opts)
+        except RuntimeError as exc:
+            return NLPResult(x=np.asarray(nlp.x0, float), f=math.nan, g=np.full(nlp.m, math.nan),
+                             status="error", message=f"IPOPT could not be set up: {exc}",
+                             native_status="setup_failed", backend=self.name,
+                             solve_time=time.perf_counter() - t_start)
+        args = {"x0": nlp.x0, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
+        if self.options["warm_start"]:
+            if nlp.lam_g0 is not None:
+                args["lam_g0"] = nlp.lam_g0
+            if nlp.lam_x0 is not None:
+                args["lam_x0"] = nlp.lam_x0
+        interrupted = False
+        try:
+            if int(self.options["print_level"]) > 0:
+                res = solver(**args)
+            else:
+                with redirect_stdout(buf):
+                    res = solver(**args)
+        except KeyboardInterrupt:
+            interrupted = True
+            res = None
+        except RuntimeError as exc:  # e.g. an exception inside a callback
+            res = None
+            err = str(exc)
+        elapsed = time.perf_counter() - t_start
+        stats = solver.stats()
+        native = stats.get("return_status", "unknown")
+        if res is None:
+            x = cb.last_x if (cb is not None and cb.last_x is not None) else np.asarray(nlp.x0, float)
+            status = "interrupted" if interrupted or native == "User_Requested_Stop" else "error"
+            msg = "interrupted by the user" if interrupted else f"IPOPT failed: {err}"
+            g = nlp.functions.g(x)
+            return NLPResult(x=x, f=nlp.functions.f(x), g=g, status=status, message=msg,
+                             native_status=native, backend=self.name, solve_time=elapsed,
+                             iterations=int(stats.get("iter_count", 0)), log=buf.getvalue())
+        status = map_status(native)
+        if status == "numerical_error" and native == "Invalid_Number_Detected":
+            msg = "IPOPT met NaN/inf in a function or derivative (Invalid_Number_Detected)"
+        else:
+            msg = str(native)
+        return NLPResult(
+            x=np.asarray(res["x"]).reshape(-1), f=float(res["f"]), g=np.asarray(res["g"]).reshape(-1),
+            lam_g=np.asarray(res["lam_g"]).reshape(-1), lam_x=np.asarray(res["lam_x"]).reshape(-1),
+            status=status, message=msg, native_status=native, iterations=int(stats.get("iter_count", 0)),
+            solve_time=elapsed, backend=self.name, log=buf.getvalue(),
+            stats={"t_wall_total": float(stats.get("t_wall_total", elapsed))},
+        )

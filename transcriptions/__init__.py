@@ -1,0 +1,1 @@
+"""Transcription methods: pseudospectral node maths and collocation schemes."""

@@ -1,0 +1,566 @@
+"""The shared assembly of every direct-collocation transcription.
+
+A method module only says, for one interval in local time xi in [-1, 1]:
+
+* which points the interval has (sorted, including -1 and +1; every point
+  carries a state),
+* at which of them the controls live and the dynamics are evaluated
+  (the collocation points),
+* the linear defect relation ``A @ X - (h/2) * B @ F = 0`` between the
+  states ``X`` at the points and the dynamics ``F`` at the collocation points
+  (``h`` the interval's physical length),
+* quadrature weights for the running cost, and which points carry the state
+  and control interpolants.
+
+That is the :class:`Scheme`.  :class:`Transcription` does the rest, the same
+for all methods: the decision-vector layout (intervals share their end points),
+bounds, fixed boundary values, automatic scaling, the initial guess, the
+dynamics evaluated once symbolically and mapped over all nodes, costs, path and
+boundary constraints, the NLP, and the extraction of a :class:`ocp.Solution`.
+
+Hooks a subclass provides, in the order the front end uses them:
+
+1. ``scheme(n)`` -> :class:`Scheme` for an interval with ``n`` nodes;
+2. (optional) ``default_nodes`` and ``min_nodes`` class attributes;
+3. (optional) ``costates(layout, lam_defect)`` -> costate estimates at the points.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ocp.errors import EvaluationError, MethodOptionError, UnknownOptionWarning
+from ocp.model import ProblemModel
+from ocp.nlp import NLP
+from ocp.scaling import constraint_scale, objective_scale, variable_scale
+
+from .mesh import as_degrees, mesh_boundaries
+
+
+@dataclass
+class Scheme:
+    """A collocation scheme on one interval, in local time xi in [-1, 1].
+
+    Attributes
+    ----------
+    points : ndarray, shape (n_p,)
+        Sorted local times of the interval's points; first -1, last +1.
+    control : ndarray of bool, shape (n_p,)
+        Which points are collocation points (carry controls, dynamics evaluated).
+    A : ndarray, shape (n_d, n_p)
+        Defect matrix on the states at the points.
+    B : ndarray, shape (n_d, n_c)
+        Defect matrix on the dynamics at the collocation points.
+    weights : ndarray, shape (n_c,)
+        Quadrature weights on the collocation points (sum 2).
+    state_interp : ndarray of bool, shape (n_p,)
+        Points that support the state interpolant (Lagrange polynomial).
+    """
+
+    points: np.ndarray
+    control: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    weights: np.ndarray
+    state_interp: np.ndarray
+
+    def __post_init__(self):
+        self.points = np.asarray(self.points, float)
+        self.control = np.asarray(self.control, bool)
+        self.state_interp = np.asarray(self.state_interp, bool)
+        n_p, n_c = len(self.points), int(self.control.sum())
+        assert self.points[0] == -1.0 and self.points[-1] == 1.0, "scheme points must span [-1, 1]"
+        assert self.A.shape[1] == n_p and self.B.shape == (self.A.shape[0], n_c)
+        assert self.weights.shape == (n_c,)
+
+
+@dataclass
+class Layout:
+    """Where everything sits in the decision vector, and the mesh.
+
+    ``tau`` are the normalised times of the global points (intervals share
+    their end points); ``x_index[:, j]`` and ``u_index[:, c]`` index the states
+    at point ``j`` and the controls at collocation point ``c`` (global point
+    ``colloc[c]``).
+    """
+
+    boundaries: np.ndarray
+    degrees: list[int]
+    schemes: list[Scheme]
+    tau: np.ndarray
+    interval_points: list[np.ndarray]   # global point ids of each interval
+    interval_colloc: list[np.ndarray]   # positions in `colloc` of each interval's collocation points
+    colloc: np.ndarray                  # global point ids that carry controls
+    x_index: np.ndarray                 # (nx, n_points)
+    u_index: np.ndarray                 # (nu, n_colloc)
+    p_index: np.ndarray
+    t0_index: int | None
+    tf_index: int | None
+    n: int
+    defect_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (nx, n_defects) rows in g
+    path_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))    # (n_path, n_colloc)
+    boundary_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    defect_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+
+
+class Transcription:
+    """Base class of direct-collocation transcriptions (see the module docstring).
+
+    Parameters
+    ----------
+    nodes : int or sequence of int, optional
+        Nodes per interval (the meaning is the method's: collocation points for
+        pseudospectral methods, segments for low-order methods).
+    intervals : int
+        Number of uniform mesh intervals.
+    mesh : sequence of float, optional
+        Relative interval lengths; overrides ``intervals``.
+    """
+
+    name: str = "base"
+    default_nodes: int = 30
+    min_nodes: int = 1
+    #: options this transcription accepts (name -> default)
+    option_defaults: dict[str, Any] = {"scale": True}
+
+    def __init__(self, nodes: int | Sequence[int] | None = None, intervals: int = 1,
+                 mesh: Sequence[float] | None = None, **options: Any):
+        import warnings
+
+        self.nodes = self.default_nodes if nodes is None else nodes
+        if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer, list, tuple, np.ndarray)):
+            raise MethodOptionError(f"nodes must be a whole number >= {self.min_nodes}, got {nodes!r}")
+        self.boundaries = mesh_boundaries(intervals, mesh)
+        self.degrees = as_degrees(self.nodes, len(self.boundaries) - 1, self.min_nodes)
+        self.options = dict(self.option_defaults)
+        for key, value in options.items():
+            if key not in self.option_defaults:
+                warnings.warn(
+                    f"transcription {self.name!r} has no option {key!r} (ignored); its options are: "
+                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
+                    UnknownOptionWarning, stacklevel=3,
+                )
+                continue
+            self.options[key] = value
+
+    # -- hooks ------------------------------------------------------------------------
+    def scheme(self, n: int) -> Scheme:
+        """The collocation scheme of one interval with ``n`` nodes."""
+        raise NotImplementedError(f"transcription {self.name!r} must implement scheme(n)")
+
+    def costates(self, layout: Layout, lam_defect: np.ndarray, h: np.ndarray) -> np.ndarray | None:
+        """Costate estimates (nx, n_points) from the defect multipliers; None if unknown."""
+        return None
+
+    @property
+    def intervals(self) -> int:
+        return len(self.boundaries) - 1
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "nodes": self.nodes, "intervals": self.intervals,
+                "mesh": self.boundaries.tolist(), **self.options}
+
+    # -- layout -----------------------------------------------------------------------
+    def layout(self, model: ProblemModel) -> Layout:
+        schemes = [self.scheme(n) for n in self.degrees]
+        b = self.boundaries
+        tau, ipoints, is_ctrl = [], [], []
+        for k, sc in enumerate(schemes):
+            gl = b[k] + (sc.points + 1.0) * 0.5 * (b[k + 1] - b[k])
+            ids = np.empty(len(sc.points), int)
+            start = 0
+            if k > 0:  # the first point is the previous interval's last one
+                ids[0] = len(tau) - 1
+                is_ctrl[-1] = is_ctrl[-1] or bool(sc.control[0])
+                start = 1
+            for j in range(start, len(sc.points)):
+                ids[j] = len(tau)
+                tau.append(gl[j] if j < len(sc.points) - 1 else b[k + 1])
+                is_ctrl.append(bool(sc.control[j]))
+            ipoints.append(ids)
+        tau = np.asarray(tau)
+        tau[0] = -1.0
+        is_ctrl = np.asarray(is_ctrl, bool)
+        colloc = np.flatnonzero(is_ctrl)
+        pos = -np.ones(len(tau), int)
+        pos[colloc] = np.arange(len(colloc))
+        icolloc = [pos[ids[sc.control]] for ids, sc in zip(ipoints, schemes)]
+
+        nx, nu, npar = model.nx, model.nu, model.np_
+        n = 0
+        p_index = np.arange(n, n + npar); n += npar
+        t0_index = tf_index = None
+        if model.t0.free:
+            t0_index = n; n += 1
+        if model.tf.free:
+            tf_index = n; n += 1
+        x_index = np.zeros((nx, len(tau)), int)
+        u_index = np.zeros((nu, len(colloc)), int)
+        for j in range(len(tau)):
+            x_index[:, j] = np.arange(n, n + nx); n += nx
+            if is_ctrl[j]:
+                u_index[:, pos[j]] = np.arange(n, n + nu); n += nu
+        return Layout(b, list(self.degrees), schemes, tau, ipoints, icolloc, colloc,
+                      x_index, u_index, p_index, t0_index, tf_index, n)
+
+    # -- guess ------------------------------------------------------------------------
+    def initial_guess(self, model: ProblemModel, layout: Layout, guess: dict | None = None):
+        """Physical guess: (t0, tf, p, X (nx, n_points), U (nu, n_colloc))."""
+        g = dict(model.problem.guess() or {})
+        if guess:
+            g.update(guess)
+        t0 = float(g.get("t0", model.t0.guess if model.t0.free else model.t0.fixed))
+        tf = float(g.get("tf", model.tf.guess if model.tf.free else model.tf.fixed))
+        tg = g.get("t")
+        if tg is not None and "tf" not in g and model.tf.free:
+            tf = float(np.asarray(tg, float)[-1])
+        if model.tf.free:
+            tf = min(max(tf, model.tf.lower), model.tf.upper)
+        if model.t0.free:
+            t0 = min(max(t0, model.t0.lower), model.t0.upper)
+        times = t0 + (tf - t0) * (layout.tau + 1.0) * 0.5
+        X = np.zeros((model.nx, len(layout.tau)))
+        s_given = g.get("states", {}) or {}
+        for i, name in enumerate(model.state_names):
+            if name in s_given:
+                X[i] = _along(s_given[name], tg, times, name)
+                continue
+            var = model.problem.states[i]
+            start = _fixed(model.initial_index, model.initial_value, i)
+            end = _fixed(model.final_index, model.final_value, i)
+            mid = var.guess if var.guess is not None else _middle(model.x_lo[i], model.x_up[i])
+            start = mid if start is None else start
+            end = (mid if var.guess is not None or start is None else start) if end is None else end
+            X[i] = start + (end - start) * (layout.tau + 1.0) * 0.5
+        U = np.zeros((model.nu, len(layout.colloc)))
+        c_given = g.get("controls", {}) or {}
+        ctimes = times[layout.colloc]
+        for i, name in enumerate(model.control_names):
+            if name in c_given:
+                U[i] = _along(c_given[name], tg, ctimes, name)
+            else:
+                var = model.problem.controls[i]
+                U[i] = var.guess if var.guess is not None else _middle(model.u_lo[i], model.u_up[i])
+        p_given = g.get("parameters", {}) or {}
+        P = np.array([
+            float(p_given[v.name]) if v.name in p_given else
+            (v.guess if v.guess is not None else _middle(model.p_lo[i], model.p_up[i]))
+            for i, v in enumerate(model.problem.parameters or [])
+        ], float)
+        X = np.clip(X, model.x_lo[:, None], model.x_up[:, None])
+        X[model.initial_index, 0] = model.initial_value
+        X[model.final_index, -1] = model.final_value
+        U = np.clip(U, model.u_lo[:, None], model.u_up[:, None])
+        P = np.clip(P, model.p_lo, model.p_up) if len(P) else P
+        return t0, tf, P, X, U
+
+    # -- assembly ---------------------------------------------------------------------
+    def transcribe(self, model: ProblemModel, guess: dict | None = None) -> "TranscribedProblem":
+        """Build the scaled NLP of ``model`` on this transcription's mesh."""
+        t_start = time.perf_counter()
+        lay = self.layout(model)
+        nx, nu, npar = model.nx, model.nu, model.np_
+        npts, nc = len(lay.tau), len(lay.colloc)
+        t0g, tfg, Pg, Xg, Ug = self.initial_guess(model, lay, guess)
+        _check_guess_finite(model, Xg, Ug, Pg, t0g, tfg, lay)
+
+        # scales
+        use_scale = bool(self.options.get("scale", True))
+        sx = variable_scale(model.x_lo, model.x_up, np.abs(Xg).max(axis=1), model.x_scale_hint,
+                            _user_scales(model.problem.states)) if use_scale else np.ones(nx)
+        su = variable_scale(model.u_lo, model.u_up, np.abs(Ug).max(axis=1) if nc else np.zeros(nu),
+                            model.u_scale_hint, _user_scales(model.problem.controls)) if use_scale else np.ones(nu)
+        sp = variable_scale(model.p_lo, model.p_up, np.abs(Pg), model.p_scale_hint,
+                            _user_scales(model.problem.parameters or [])) if (use_scale and npar) else np.ones(npar)
+        st0 = max(abs(t0g), 1.0) if use_scale else 1.0
+        stf = max(abs(tfg), 1.0) if use_scale else 1.0
+
+        x_scale = np.ones(lay.n)
+        lbx = np.full(lay.n, -np.inf)
+        ubx = np.full(lay.n, np.inf)
+        x0 = np.zeros(lay.n)
+        x_scale[lay.x_index] = sx[:, None]
+        lbx[lay.x_index] = model.x_lo[:, None]
+        ubx[lay.x_index] = model.x_up[:, None]
+        x0[lay.x_index] = Xg
+        lbx[lay.x_index[model.initial_index, 0]] = model.initial_value
+        ubx[lay.x_index[model.initial_index, 0]] = model.initial_value
+        lbx[lay.x_index[model.final_index, -1]] = model.final_value
+        ubx[lay.x_index[model.final_index, -1]] = model.final_value
+        if nu:
+            x_scale[lay.u_index] = su[:, None]
+            lbx[lay.u_index] = model.u_lo[:, None]
+            ubx[lay.u_index] = model.u_up[:, None]
+            x0[lay.u_index] = Ug
+        if npar:
+            x_scale[lay.p_index] = sp
+            lbx[lay.p_index], ubx[lay.p_index] = model.p_lo, model.p_up
+            x0[lay.p_index] = Pg
+        if lay.t0_index is not None:
+            x_scale[lay.t0_index], x0[lay.t0_index] = st0, t0g
+            lbx[lay.t0_index], ubx[lay.t0_index] = model.t0.lower, model.t0.upper
+        if lay.tf_index is not None:
+            x_scale[lay.tf_index], x0[lay.tf_index] = stf, tfg
+            lbx[lay.tf_index], ubx[lay.tf_index] = model.tf.lower, model.tf.upper
+
+        # Symbols: V scaled, physical quantities as expressions of V.  The skeleton is MX
+        # (the dense per-interval matrices stay single sparse-matrix nodes, so building the
+        # derivatives is linear in the mesh size); the problem's functions are SX Functions
+        # mapped over all nodes at once.
+        S = ca.MX
+        V = S.sym("v", lay.n)
+        Vp = V * ca.DM(x_scale)
+        X = ca.reshape(Vp[lay.x_index.T.reshape(-1).tolist()], nx, npts)
+        U = ca.reshape(Vp[lay.u_index.T.reshape(-1).tolist()], nu, nc) if nu else S(0, nc)
+        P = Vp[lay.p_index.tolist()] if npar else S(0, 1)
+        T0 = Vp[lay.t0_index] if lay.t0_index is not None else S(model.t0.fixed)
+        TF = Vp[lay.tf_index] if lay.tf_index is not None else S(model.tf.fixed)
+        half = (TF - T0) * 0.5
+        tau = ca.DM(lay.tau).T
+        times = T0 + half * (tau + 1.0)                    # 1 x npts
+        Xc = X[:, lay.colloc.tolist()]
+        tc = times[:, lay.colloc.tolist()]
+        Prep = ca.repmat(P, 1, nc)
+        Fc = model.dynamics.map(nc)(Xc, U, tc, Prep)      # nx x nc
+
+        # defects: for interval k, A_k X_k^T - (h_k/2) B_k F_k^T, stacked with sparse matrices
+        A_rows, A_cols, A_vals, B_rows, B_cols, B_vals = [], [], [], [], [], []
+        wq = np.zeros(nc)
+        r0 = 0
+        defect_interval = []
+        for k, sc in enumerate(lay.schemes):
+            frac = 0.5 * (lay.boundaries[k + 1] - lay.boundaries[k])   # d tau / d xi
+            ids, cids = lay.interval_points[k], lay.interval_colloc[k]
+            nd = sc.A.shape[0]
+            ra, ca_ = np.nonzero(sc.A)
+            A_rows += (r0 + ra).tolist(); A_cols += ids[ca_].tolist(); A_vals += sc.A[ra, ca_].tolist()
+            rb, cb = np.nonzero(sc.B)
+            B_rows += (r0 + rb).tolist(); B_cols += cids[cb].tolist(); B_vals += (frac * sc.B[rb, cb]).tolist()
+            np.add.at(wq, cids, frac * sc.weights)
+            defect_interval += [k] * nd
+            r0 += nd
+        nd_total = r0
+        Ag = ca.DM.triplet(A_rows, A_cols, ca.DM(A_vals), nd_total, npts) if A_vals else ca.DM(nd_total, npts)
+        Bg = ca.DM.triplet(B_rows, B_cols, ca.DM(B_vals), nd_total, nc) if B_vals else ca.DM(nd_total, nc)
+        defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc, Bg.T)   # nx x nd_total
+        defects = defects / ca.repmat(ca.DM(sx), 1, nd_total)
+        g_parts = [ca.reshape(defects, -1, 1)]
+        lbg = [np.zeros(nx * nd_total)]
+        ubg = [np.zeros(nx * nd_total)]
+        gsc = [np.ones(nx * nd_total)]
+        row = nx * nd_total
+        defect_rows = np.arange(row).reshape(nd_total, nx).T
+
+        # numerical evaluation at the guess (for constraint scaling)
+        def at_guess(fun, *args):
+            return np.asarray(fun(*args), float)
+
+        path_rows = np.zeros((0, nc), int)
+        if model.path is not None and nc:
+            Gc = model.path.map(nc)(Xc, U, tc, Prep)                  # ng x nc
+            ng = model.n_path
+            tcg = t0g + (tfg - t0g) * (lay.tau[lay.colloc] + 1) * 0.5
+            gv = at_guess(model.path.map(nc), Xg[:, lay.colloc], Ug, tcg[None, :], np.tile(Pg[:, None], (1, nc)))
+            gs = constraint_scale(model.path_lo, model.path_up, np.abs(gv).max(axis=1)) if use_scale else np.ones(ng)
+            g_parts.append(ca.reshape(Gc / ca.repmat(ca.DM(gs), 1, nc), -1, 1))
+            lbg.append(np.tile(model.path_lo / gs, nc)); ubg.append(np.tile(model.path_up / gs, nc))
+            gsc.append(np.tile(gs, nc))
+            path_rows = row + np.arange(ng * nc).reshape(nc, ng).T
+            row += ng * nc
+        boundary_rows = np.zeros(0, int)
+        if model.boundary is not None:
+            Eb = model.boundary(T0, X[:, 0], TF, X[:, -1], P)
+            ev = at_guess(model.boundary, t0g, Xg[:, 0], tfg, Xg[:, -1], Pg).reshape(-1)
+            es = constraint_scale(model.boundary_lo, model.boundary_up, ev) if use_scale else np.ones(model.n_boundary)
+            g_parts.append(Eb / ca.DM(es))
+            lbg.append(model.boundary_lo / es); ubg.append(model.boundary_up / es); gsc.append(es)
+            boundary_rows = row + np.arange(model.n_boundary)
+            row += model.n_boundary
+        if lay.t0_index is not None and lay.tf_index is not None:
+            g_parts.append((TF - T0) / stf)
+            lbg.append(np.array([1e-8])); ubg.append(np.array([np.inf])); gsc.append(np.array([stf]))
+            row += 1
+
+        # objective
+        J = S(0)
+        if model.terminal_cost is not None:
+            J = J + model.terminal_cost(T0, X[:, 0], TF, X[:, -1], P)
+        if model.running_cost is not None and nc:
+            Lc = model.running_cost.map(nc)(Xc, U, tc, Prep)          # 1 x nc
+            J = J + half * ca.mtimes(Lc, ca.DM(wq))
+        fn = ca.Function("J", [V], [J])
+        f0 = float(fn(x0 / x_scale))
+        if not math.isfinite(f0):
+            raise EvaluationError(
+                f"problem {model.name!r}: the objective is {f0} at the initial guess; check the cost "
+                "functions (division by zero, log of a non-positive value, ...) or give a better guess"
+            )
+        fs = objective_scale(f0) if use_scale else 1.0
+
+        nlp = NLP(
+            x=V, f=J / fs, g=ca.vertcat(*g_parts),
+            lbx=lbx / x_scale, ubx=ubx / x_scale,
+            lbg=np.concatenate(lbg), ubg=np.concatenate(ubg),
+            x0=x0 / x_scale, x_scale=x_scale, g_scale=np.concatenate(gsc), f_scale=fs,
+            meta={"transcription": self.name, "problem": model.name},
+        )
+        lay.defect_rows, lay.path_rows, lay.boundary_rows = defect_rows, path_rows, boundary_rows
+        lay.defect_interval = np.asarray(defect_interval, int)
+        build = time.perf_counter() - t_start
+        return TranscribedProblem(self, model, lay, nlp, wq, build)
+
+    # -- extraction -------------------------------------------------------------------
+    def unpack(self, model: ProblemModel, lay: Layout, xphys: np.ndarray):
+        """Physical (t0, tf, p, X, U) from an unscaled decision vector."""
+        t0 = float(xphys[lay.t0_index]) if lay.t0_index is not None else float(model.t0.fixed)
+        tf = float(xphys[lay.tf_index]) if lay.tf_index is not None else float(model.tf.fixed)
+        P = xphys[lay.p_index] if model.np_ else np.zeros(0)
+        X = xphys[lay.x_index]
+        U = xphys[lay.u_index] if model.nu else np.zeros((0, len(lay.colloc)))
+        return t0, tf, np.asarray(P, float), np.asarray(X, float), np.asarray(U, float)
+
+
+@dataclass
+class TranscribedProblem:
+    """A transcription's NLP with everything needed to map results back."""
+
+    transcription: Transcription
+    model: ProblemModel
+    layout: Layout
+    nlp: NLP
+    quadrature: np.ndarray
+    build_time: float
+
+    def solution(self, result, wall_time: float | None = None):
+        """The :class:`ocp.Solution` of an :class:`ocp.nlp.NLPResult`."""
+        from ocp.solution import Solution, Segment
+
+        tr, model, lay, nlp = self.transcription, self.model, self.layout, self.nlp
+        xphys = nlp.unscale_x(result.x)
+        t0, tf, P, X, U = tr.unpack(model, lay, xphys)
+        times = t0 + (tf - t0) * (lay.tau + 1.0) * 0.5
+        segments = []
+        for k, sc in enumerate(lay.schemes):
+            ids = lay.interval_points[k]
+            sids = ids[sc.state_interp]
+            cids = lay.interval_colloc[k]
+            segments.append(Segment(
+                t_start=float(times[ids[0]]), t_end=float(times[ids[-1]]),
+                state_times=times[sids], state_values=X[:, sids].T.copy(),
+                control_times=times[lay.colloc[cids]], control_values=U[:, cids].T.copy(),
+            ))
+        lam_g, lam_x = nlp.unscale_multipliers(result.lam_g, result.lam_x)
+        costates = None
+        if lam_g is not None:
+            h = (tf - t0) * 0.5 * np.diff(lay.boundaries)
+            try:
+                costates = tr.costates(lay, lam_g[lay.defect_rows], h)
+            except Exception:  # noqa: BLE001 - an estimate, never fatal
+                costates = None
+        f_phys = float(result.f) * nlp.f_scale
+        sol = Solution(
+            problem_name=model.name,
+            transcription=tr.name,
+            solver=result.backend,
+            status=result.status,
+            message=result.message,
+            objective_min=f_phys,
+            sense=getattr(model.problem, "sense", "min"),
+            t=times,
+            state_names=list(model.state_names),
+            control_names=list(model.control_names),
+            parameter_names=list(model.parameter_names),
+            state_values=X.T.copy(),
+            control_values_colloc=U.T.copy(),
+            colloc_index=lay.colloc.copy(),
+            parameter_values=P.copy(),
+            t0=t0, tf=tf,
+            segments=segments,
+            x_lo=model.x_lo, x_up=model.x_up, u_lo=model.u_lo, u_up=model.u_up,
+            costate_values=None if costates is None else np.asarray(costates).T.copy(),
+            stats={
+                "iterations": int(result.iterations),
+                "solve_time_s": float(result.solve_time),
+                "build_time_s": float(self.build_time),
+                "wall_time_s": float(wall_time if wall_time is not None else self.build_time + result.solve_time),
+                "n_variables": nlp.n,
+                "n_constraints": nlp.m,
+                "nodes": tr.nodes if isinstance(tr.nodes, int) else list(tr.nodes),
+                "intervals": tr.intervals,
+                "native_status": str(result.native_status),
+                "max_nlp_violation": float(nlp.violation(result.x, result.g)) if result.g is not None and len(result.g) == nlp.m else math.nan,
+                **{k: v for k, v in result.stats.items() if isinstance(v, (int, float, str, bool))},
+            },
+            log=result.log,
+        )
+        if lam_g is not None:
+            sol.extras["lam_path"] = lam_g[lay.path_rows].T.copy() if lay.path_rows.size else np.zeros((len(lay.colloc), 0))
+            sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
+        sol.attach(model)
+        return sol
+
+
+def _fixed(index: np.ndarray, value: np.ndarray, i: int):
+    hit = np.flatnonzero(index == i)
+    return float(value[hit[0]]) if hit.size else None
+
+
+def _middle(lo: float, up: float) -> float:
+    if math.isfinite(lo) and math.isfinite(up):
+        return 0.5 * (lo + up)
+    if math.isfinite(lo):
+        return max(lo, 0.0) if lo <= 0 else lo
+    if math.isfinite(up):
+        return min(up, 0.0)
+    return 0.0
+
+
+def _along(values, tg, times: np.ndarray, name: str) -> np.ndarray:
+    v = np.asarray(values, float)
+    if v.ndim == 0:
+        return np.full(len(times), float(v))
+    if tg is None:
+        raise MethodOptionError(
+            f"the guess of {name!r} is an array but the guess gives no 't' to place it on"
+        )
+    tg = np.asarray(tg, float)
+    if tg.shape != v.shape:
+        raise MethodOptionError(
+            f"the guess of {name!r} has {v.size} values but the guess 't' has {tg.size}"
+        )
+    return np.interp(times, tg, v)
+
+
+def _user_scales(variables) -> np.ndarray:
+    return np.array([float(v.scale) if v.scale is not None else np.nan for v in variables], float)
+
+
+def _check_guess_finite(model: ProblemModel, X, U, P, t0, tf, lay: Layout) -> None:
+    """Fail early when a user function gives NaN/inf at the initial guess."""
+    nc = len(lay.colloc)
+    if nc == 0:
+        return
+    tc = t0 + (tf - t0) * (lay.tau[lay.colloc] + 1) * 0.5
+    Pm = np.tile(P[:, None], (1, nc)) if len(P) else np.zeros((0, nc))
+    Xc = X[:, lay.colloc]
+    checks = [("dynamics", model.dynamics), ("running_cost", model.running_cost),
+              ("path_constraints", model.path)]
+    for name, fun in checks:
+        if fun is None:
+            continue
+        val = np.asarray(fun.map(nc)(Xc, U, tc[None, :], Pm), float)
+        bad = ~np.isfinite(val)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            comp = model.state_names[r] if name == "dynamics" else f"component {r}"
+            raise EvaluationError(
+                f"problem {model.name!r}: {name}() gives {val[r, c]} ({comp}) at the initial guess, "
+                f"t = {tc[c]:.6g}; guard the expression (e.g. division by zero, sqrt of a negative) "
+                "or give a guess that avoids it"
+            )
