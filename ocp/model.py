@@ -337,12 +337,20 @@ def _scalar(problem, method: str, value) -> ca.SX:
 
 def _function(problem, name: str, args: list[ca.SX], arg_names: list[str], out: ca.SX) -> ca.Function:
     try:
-        return ca.Function(name, args, [out], arg_names, ["out"])
+        fun = ca.Function(name, args, [out], arg_names, ["out"])
     except Exception as exc:  # noqa: BLE001
         raise EvaluationError(
             f"{_where(problem)}: {name} depends on a symbol that is not one of its arguments "
             f"(did it use another method's variables?): {exc}"
         ) from exc
+    for k in range(fun.n_instructions()):
+        if fun.instruction_id(k) == ca.OP_CONST and math.isnan(fun.instruction_constant(k)):
+            raise EvaluationError(
+                f"{_where(problem)}: {name}() contains a NaN constant; this is what math.cos, "
+                "math.sqrt, math.exp ... return silently for a CasADi symbol: use CasADi "
+                "operations (ca.cos, ca.sqrt, ca.exp) on the arguments"
+            )
+    return fun
 
 
 def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
