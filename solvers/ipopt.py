@@ -5,7 +5,9 @@ from __future__ import annotations
 import io
 import math
 import time
-from contextlib import redirect_stdout
+import signal
+import threading
+from contextlib import contextmanager, redirect_stdout
 from typing import Any
 
 import casadi as ca
@@ -48,13 +50,15 @@ def map_status(native: str) -> str:
 class _Progress(ca.Callback):
     """An nlpsol iteration callback forwarding (iteration, objective, infeasibility)."""
 
-    def __init__(self, nlp: NLP, report: ProgressCallback):
+    def __init__(self, nlp: NLP, report: ProgressCallback | None):
         ca.Callback.__init__(self)
         self._nx, self._ng = nlp.n, nlp.m
         self._lbg, self._ubg, self._fs = nlp.lbg, nlp.ubg, nlp.f_scale
         self._report = report
         self._it = 0
         self.last_x = None
+        self.exception: BaseException | None = None
+        self.sigint = False
         self.construct("ocpkit_progress", {"enable_fd": False})
 
     def get_n_in(self):
@@ -81,13 +85,38 @@ class _Progress(ca.Callback):
 
     def eval(self, arg):
         x = np.asarray(arg[0]).reshape(-1)
+        self.last_x = x.copy()
+        self._it += 1
+        if self.sigint:
+            return [1]
+        if self._report is None:
+            return [0]
         f = float(arg[1]) * self._fs
         g = np.asarray(arg[2]).reshape(-1)
-        self.last_x = x.copy()
         inf = float(np.max(np.maximum(0, np.maximum(self._lbg - g, g - self._ubg)), initial=0.0))
-        self._report(self._it, f, inf, {})
-        self._it += 1
+        try:
+            self._report(self._it - 1, f, inf, {})
+        except BaseException as exc:  # noqa: BLE001 - ends the solve with a status, never a traceback
+            self.exception = exc
+            return [1]  # non-zero asks IPOPT to stop
         return [0]
+
+
+@contextmanager
+def _sigint_to_flag(cb: "_Progress"):
+    """During the solve, Ctrl-C sets a flag that the iteration callback turns into a clean stop."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        cb.sigint = True
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class Ipopt(Backend):
@@ -133,11 +162,10 @@ class Ipopt(Backend):
 
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         opts: dict[str, Any] = {"ipopt": self._ipopt_options(), "print_time": False,
-                                "error_on_fail": False}
-        cb = None
-        if progress is not None:
-            cb = _Progress(nlp, progress)
-            opts["iteration_callback"] = cb
+                                "error_on_fail": False, "show_eval_warnings": False}
+        # always installed: it keeps the last iterate for interruptions and callback errors
+        cb = _Progress(nlp, progress)
+        opts["iteration_callback"] = cb
         t_start = time.perf_counter()
         buf = io.StringIO()
         try:
@@ -154,18 +182,21 @@ class Ipopt(Backend):
             if nlp.lam_x0 is not None:
                 args["lam_x0"] = nlp.lam_x0
         interrupted = False
+        err = ""
         try:
-            if int(self.options["print_level"]) > 0:
-                res = solver(**args)
-            else:
-                with redirect_stdout(buf):
+            with _sigint_to_flag(cb):
+                if int(self.options["print_level"]) > 0:
                     res = solver(**args)
+                else:
+                    with redirect_stdout(buf):
+                        res = solver(**args)
         except KeyboardInterrupt:
             interrupted = True
             res = None
         except RuntimeError as exc:  # e.g. an exception inside a callback
             res = None
             err = str(exc)
+        interrupted = interrupted or cb.sigint
         elapsed = time.perf_counter() - t_start
         stats = solver.stats()
         native = stats.get("return_status", "unknown")
@@ -182,6 +213,19 @@ class Ipopt(Backend):
             msg = "IPOPT met NaN/inf in a function or derivative (Invalid_Number_Detected)"
         else:
             msg = str(native)
+        if interrupted:
+            status, msg = "interrupted", "interrupted by the user (SIGINT / Ctrl-C)"
+            if cb.last_x is not None:
+                x = cb.last_x
+                return NLPResult(x=x, f=nlp.functions.f(x), g=nlp.functions.g(x), status=status,
+                                 message=msg, native_status=native, backend=self.name,
+                                 solve_time=elapsed, iterations=int(stats.get("iter_count", 0)))
+        if cb.exception is not None:
+            if isinstance(cb.exception, KeyboardInterrupt):
+                status, msg = "interrupted", "interrupted by the user (KeyboardInterrupt)"
+            else:
+                status = "error"
+                msg = f"the progress callback raised {type(cb.exception).__name__}: {cb.exception}"
         return NLPResult(
             x=np.asarray(res["x"]).reshape(-1), f=float(res["f"]), g=np.asarray(res["g"]).reshape(-1),
             lam_g=np.asarray(res["lam_g"]).reshape(-1), lam_x=np.asarray(res["lam_x"]).reshape(-1),
