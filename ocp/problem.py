@@ -97,6 +97,8 @@ class Method:
     intervals: int = 1
     solver: str = "ipopt"
     options: dict = field(default_factory=dict)
+    #: relative interval lengths (a non-uniform mesh; overrides ``intervals``)
+    mesh: list[float] | None = None
 
 
 class OptimalControlProblem:

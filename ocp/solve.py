@@ -150,6 +150,7 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None and nodes is None and intervals is None and mesh is None:
             nodes, intervals = dm.nodes, dm.intervals
+            mesh = getattr(dm, "mesh", None)
             merged = dict(dm.options)
             merged.update(options or {})
             options = merged
