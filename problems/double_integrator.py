@@ -10,8 +10,9 @@ Bang-bang: full acceleration for tf/2, full braking for tf/2, tf* = 2 sqrt(D/u_m
 The single switch sits at the middle of the (free) time interval, so a
 uniform mesh with an even number of intervals has a mesh point exactly at
 the switch and the transcription is exact there; a mesh without a point at
-the switch converges only algebraically (about 1e-3 relative on uniform
-meshes of moderate size, as benchmark-problems.md warns).
+the switch converges only algebraically (benchmark-problems.md suggests 1e-3
+on uniform meshes; measured here: 25 intervals x 4 LG points, an odd number,
+3.4e-5).  The default, 2 intervals x 5 points, measures 4.3e-9 (IPOPT tol 1e-8 and bound relaxation); tier 1e-7.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ class DoubleIntegrator(ocp.OptimalControlProblem):
     name = "double-integrator"
     description = "minimum-time rest-to-rest double integrator (bang-bang)"
     source = "rockit tests/problems.py bang_bang_problem (analytic); benchmark-problems.md 4a"
-    tolerance = 1e-8
+    tolerance = 1e-7
 
     def __init__(self, distance: float = 1.0, u_max: float = 1.0):
         if distance <= 0 or u_max <= 0:
