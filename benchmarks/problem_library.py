@@ -50,7 +50,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", nargs="*")
+    ap.add_argument("--convergence", action="store_true",
+                    help="instead: error vs uniform mesh size for the bang-bang/singular problems")
     args = ap.parse_args(argv)
+    if args.convergence:
+        return convergence(args.only)
     rows = []
     for name, settings in CASES:
         if args.only and name not in args.only:
@@ -78,6 +82,30 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(r)
+    return 0
+
+
+#: Bang-bang / singular / constrained problems: error on uniform LG meshes of K intervals x 4 points.
+CONVERGENCE = [("double-integrator", {}), ("moon-lander", {}), ("robot-arm", {}),
+               ("free-flying-robot", {}), ("catalyst-mixing", {}), ("goddard", {}),
+               ("hang-glider", {}), ("shuttle-reentry", {"heating_limit": 70.0})]
+MESHES = (11, 21, 41, 81)
+
+
+def convergence(only=None) -> int:
+    print("| problem | " + " | ".join(f"K = {k}" for k in MESHES) + " |")
+    print("|---|" + "---|" * len(MESHES))
+    for name, settings in CONVERGENCE:
+        if only and name not in only:
+            continue
+        problem = registry.get("problems", name)(**settings)
+        cells = []
+        for k in MESHES:
+            sol = ocp.solve(problem, transcription="lg", nodes=4, intervals=k)
+            err = abs(sol.objective - problem.published_optimum) / abs(problem.published_optimum)
+            cells.append(f"{err:.1e}" if sol.success else f"{err:.1e} ({sol.status})")
+        label = name + "".join(f" {k}={v}" for k, v in settings.items())
+        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
     return 0
 
 
