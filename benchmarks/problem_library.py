@@ -68,18 +68,20 @@ def main(argv=None) -> int:
         ref = problem.published_optimum
         err = abs(sol.objective - ref) / abs(ref)
         label = name + "".join(f" {k}={v}" for k, v in settings.items())
+        prop = sol.summary().get("propagation_error", math.nan)
         ok = "yes" if (sol.success and err <= problem.tolerance) else "**no**"
         rows.append(f"| {label} | {problem.sense} | {ref:.12g} | {sol.objective:.12g} | {err:.1e} | "
                     f"{problem.tolerance:.0e} | {ok} | {method_text(problem.default_method)} | "
-                    f"{sol.stats['n_variables']} | {sol.stats['iterations']} | {best:.2f} |")
+                    f"{prop:.1e} | {sol.stats['n_variables']} | {sol.stats['iterations']} | {best:.2f} |")
         print(rows[-1], file=sys.stderr, flush=True)
     print(f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {platform.node()} "
           f"({platform.processor() or platform.machine()}, {os.cpu_count()} cores, shared), "
           f"Python {platform.python_version()}, CasADi {casadi.__version__} (IPOPT + MUMPS), "
           f"best of {args.repeat} solves.\n")
     print("| problem | sense | published optimum | ocpkit (default method) | rel. error | tolerance | "
-          "within | method (intervals x nodes) | NLP variables | iterations | wall time [s] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "within | method (intervals x nodes) | propagation error | NLP variables | iterations | "
+          "wall time [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(r)
     return 0
