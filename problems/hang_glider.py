@@ -26,7 +26,6 @@ algebraically on fixed meshes (measured: 20 x 10 LG points 3.9e-7, 40 x 8
 
 from __future__ import annotations
 
-import math
 
 import casadi as ca
 import numpy as np
