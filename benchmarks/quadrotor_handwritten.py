@@ -174,14 +174,18 @@ def solve_handwritten(
         the raw transcription, kept only to measure the effect of scaling.
     structured_jacobian : pass nlpsol an exact constraint Jacobian assembled
         from the constant D block plus AD of the node-local terms (default).
-        ``False`` lets CasADi differentiate g as a whole: identical NLP and
-        iterates, but a much slower nlpsol construction at large N.
+        ``False`` lets CasADi differentiate g as a whole: the same NLP and a
+        Jacobian equal up to rounding (~1e-14), but a much slower nlpsol
+        construction at large N (about 5 s at N = 60).
 
     Returns
     -------
     dict with final_time, status, success, iterations, wall_time_s (NLP
     construction + solve), solve_time_s (nlpsol call only), n_variables,
-    n_constraints, x_final (12 final states, unscaled).
+    n_constraints, x_final (12 final states X_f, unscaled) and
+    terminal_position_error (norm of the dynamics-implied final position
+    X_0 + (tf-t0)/2 sum w_k f_k minus the target, in m; evaluated after the
+    timed region).
     """
     t_start = time.perf_counter()
     n = int(n_nodes)
@@ -302,6 +306,10 @@ def solve_handwritten(
     z_opt = np.asarray(sol["x"]).ravel()
     n_state_vars = N_X * (n + 1)
     xf_opt = z_opt[n_state_vars + N_U * n : n_state_vars + N_U * n + N_X] * s_x
+    # X_f's position is pinned by its bounds, so measure the terminal error on
+    # the final state implied by the dynamics: X_0 + (tf-t0)/2 sum_k w_k f_k.
+    x_end_quad = ca.Function("x_end", [z], [(xs[:, 0] + ca.mtimes(h_f, ca.DM(quad_w))) * s_x_dm])
+    pos_err = np.asarray(x_end_quad(z_opt)).ravel()[:3] - target
     return {
         "final_time": float(z_opt[-1] * s_t),
         "status": stats["return_status"],
@@ -312,6 +320,7 @@ def solve_handwritten(
         "n_variables": int(z.numel()),
         "n_constraints": int(g.numel()),
         "x_final": xf_opt,
+        "terminal_position_error": float(np.linalg.norm(pos_err)),
     }
 
 
@@ -327,6 +336,9 @@ def main() -> None:
     parser.add_argument("--target", type=float, nargs=3, default=[2.0, 100.0, 100.0])
     parser.add_argument("--unscaled", action="store_true",
                         help="solve the unscaled NLP (to measure scaling)")
+    parser.add_argument("--auto-jacobian", action="store_true",
+                        help="let CasADi build the constraint Jacobian of g as "
+                             "a whole (slow construction; for checking)")
     args = parser.parse_args()
 
     header = (f"{'N':>4} {'omega_max':>9} {'tf [s]':>12} {'status':>22} "
@@ -337,10 +349,11 @@ def main() -> None:
     for om in args.omega_max:
         for n in args.nodes:
             runs = [solve_handwritten(n, target=args.target, omega_max=om,
-                                      scaled=not args.unscaled)
+                                      scaled=not args.unscaled,
+                                      structured_jacobian=not args.auto_jacobian)
                     for _ in range(max(1, args.repeat))]
             res = min(runs, key=lambda r: r["wall_time_s"])
-            pos_err = np.linalg.norm(res["x_final"][:3] - np.asarray(args.target))
+            pos_err = res["terminal_position_error"]
             print(f"{n:>4} {om:>9.1f} {res['final_time']:>12.8f} "
                   f"{res['status']:>22} {res['iterations']:>5} "
                   f"{res['wall_time_s']:>9.4f} {res['solve_time_s']:>9.4f} "

@@ -371,9 +371,9 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
         )
     where = _where(problem)
     seen: dict[str, str] = {}
-    x_lo, x_up, x_sc = _check_variables(problem, "states", list(problem.states), seen)
-    u_lo, u_up, u_sc = _check_variables(problem, "controls", list(problem.controls), seen)
-    p_lo, p_up, p_sc = _check_variables(problem, "parameters", list(problem.parameters or []), seen)
+    x_lo, x_up, x_sc = _check_variables(problem, "states", problem.states, seen)
+    u_lo, u_up, u_sc = _check_variables(problem, "controls", problem.controls, seen)
+    p_lo, p_up, p_sc = _check_variables(problem, "parameters", problem.parameters or [], seen)
     if len(x_lo) == 0:
         raise ProblemDefinitionError(f"{where}: declares no states; a problem needs at least one")
     for v in problem.parameters or []:

@@ -1,0 +1,223 @@
+"""The catalogue of bad input: each case is rejected before any solver runs.
+
+Every entry: an id, what the input is, a callable that triggers it, the exception type and
+key words of the message.  ``tests/test_bad_inputs.py`` runs them; ``docs/gen_error_catalogue.py``
+writes the table in ``docs/error-catalogue.md`` from the same list.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import casadi as ca
+import numpy as np
+
+import ocp
+from ocp.errors import (BoundsError, EvaluationError, MethodOptionError, ProblemDefinitionError,
+                        SolutionFileError, UnknownNameError, UnreachableTargetError)
+from ocp.nlp import NLPResult
+from ocp.params import ParamError
+from solvers.base import Backend
+
+
+class Tripwire(Backend):
+    """A backend that fails loudly if it is ever called."""
+
+    name = "tripwire"
+
+    def solve(self, nlp, progress=None) -> NLPResult:  # pragma: no cover - must not run
+        raise AssertionError("a solver ran although the input was invalid")
+
+
+def make(**overrides):
+    """A valid minimum-time double integrator with some attributes replaced."""
+    attrs = dict(
+        name="di",
+        states=[ocp.Variable("x", lower=-10, upper=10), ocp.Variable("v")],
+        controls=[ocp.Variable("u", lower=-1, upper=1)],
+        initial={"x": 0.0, "v": 0.0},
+        final={"x": 1.0, "v": 0.0},
+        tf=ocp.FreeTime(lower=0.5, upper=10.0, guess=3.0),
+        dynamics=lambda self, x, u, t, p: ca.vertcat(x[1], u[0]),
+        terminal_cost=lambda self, t0, x0, tf, xf, p: tf,
+    )
+    attrs.update(overrides)
+    return type("P", (ocp.OptimalControlProblem,), attrs)()
+
+
+def solve(problem=None, **kw) -> Callable[[], Any]:
+    kw.setdefault("solver", Tripwire())
+    return lambda: ocp.solve(make() if problem is None else problem, **kw)
+
+
+def _raise(exc):
+    raise exc
+
+
+def _file(tmp: str, text: str):
+    def run():
+        import pathlib
+        p = pathlib.Path(tmp)
+        p.write_text(text)
+        return ocp.load_solution(p)
+    return run
+
+
+def _params(items):
+    from problems.quadrotor import Quadrotor
+    return lambda: ocp.params.parse_params(items, Quadrotor)
+
+
+@dataclass
+class Case:
+    id: str
+    input: str
+    run: Callable[[], Any]
+    error: type
+    words: tuple[str, ...]
+
+
+def _raiser(msg):
+    def dyn(self, x, u, t, p):
+        raise ZeroDivisionError(msg)
+    return dyn
+
+
+def cases(tmpdir: str = "/tmp") -> list[Case]:
+    """All catalogue cases (``tmpdir`` for the solution-file cases)."""
+    from problems.quadrotor import CONDITION_II, Quadrotor
+
+    C = Case
+    return [
+        # -- problem definition: shapes, names -----------------------------------------------
+        C("dyn-dim", "dynamics returns 1 component for 2 states",
+          solve(make(dynamics=lambda s, x, u, t, p: x[1])), EvaluationError,
+          ("dynamics()", "1 components", "2 states")),
+        C("dyn-matrix", "dynamics returns a matrix",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.repmat(x, 1, 2))), EvaluationError,
+          ("dynamics()", "column vector")),
+        C("dyn-type", "dynamics returns a string",
+          solve(make(dynamics=lambda s, x, u, t, p: "x")), EvaluationError, ("dynamics()", "str")),
+        C("no-states", "no states declared", solve(make(states=[], initial={}, final={})),
+          ProblemDefinitionError, ("no states",)),
+        C("not-variable", "a control declared as a tuple", solve(make(controls=[("u", -1, 1)])),
+          ProblemDefinitionError, ("controls[0]", "ocp.Variable")),
+        C("bad-name", "a variable named '1u'", solve(make(controls=[ocp.Variable("1u", -1, 1)])),
+          ProblemDefinitionError, ("invalid name '1u'",)),
+        C("dup-name", "a control with a state's name", solve(make(controls=[ocp.Variable("x", -1, 1)])),
+          ProblemDefinitionError, ("'x'", "declared twice")),
+        C("states-not-list", "states given as a string", solve(make(states="xv")),
+          ProblemDefinitionError, ("states must be a list",)),
+        C("unknown-initial", "initial names a non-state", solve(make(initial={"position": 0.0})),
+          ProblemDefinitionError, ("'position'", "not a state", "x, v")),
+        C("unknown-final", "final names a non-state", solve(make(final={"speed": 0.0})),
+          ProblemDefinitionError, ("'speed'", "not a state")),
+        C("final-not-dict", "final given as a list", solve(make(final=[1.0, 0.0])),
+          ProblemDefinitionError, ("final must be a dict",)),
+        # -- bounds and fixed values ---------------------------------------------------------
+        C("lo-gt-up", "state bounds lower > upper",
+          solve(make(states=[ocp.Variable("x", lower=5, upper=-5), ocp.Variable("v")])), BoundsError,
+          ("'x'", "lower bound 5", "upper bound -5")),
+        C("nan-bound", "a NaN control bound", solve(make(controls=[ocp.Variable("u", math.nan, 1)])),
+          BoundsError, ("'u'", "NaN")),
+        C("text-bound", "a bound given as text", solve(make(controls=[ocp.Variable("u", "low", 1)])),
+          BoundsError, ("'u'", "not a number")),
+        C("initial-outside", "fixed initial value outside its bounds",
+          solve(make(initial={"x": 20.0, "v": 0.0})), UnreachableTargetError, ("initial", "x = 20")),
+        C("final-outside", "fixed final value outside its bounds", solve(make(final={"x": -11.0})),
+          UnreachableTargetError, ("final", "x = -11")),
+        C("final-nan", "fixed final value NaN", solve(make(final={"x": math.nan})),
+          ProblemDefinitionError, ("final['x']", "not finite")),
+        C("initial-inf", "fixed initial value inf", solve(make(initial={"x": math.inf})),
+          ProblemDefinitionError, ("initial['x']", "not finite")),
+        C("target-box", "quadrotor condition II under the 120 m box",
+          solve(Quadrotor(target=CONDITION_II)), UnreachableTargetError,
+          ("position_bound = 120", "position_bound=400")),
+        C("rotor-too-weak", "quadrotor rotor bound below hover", solve(Quadrotor(omega_max=600)),
+          BoundsError, ("omega_max = 600", "hover")),
+        # -- times ---------------------------------------------------------------------------
+        C("tf-inverted", "free tf with lower > upper", solve(make(tf=ocp.FreeTime(lower=5.0, upper=1.0))),
+          BoundsError, ("tf", "lower bound 5.0 > upper bound 1.0")),
+        C("tf-guess-outside", "free tf guess outside its bounds",
+          solve(make(tf=ocp.FreeTime(lower=1.0, upper=2.0, guess=7.0))), BoundsError, ("guess 7.0",)),
+        C("tf-unbounded", "free tf with no finite bound",
+          solve(make(tf=ocp.FreeTime(lower=-math.inf, upper=math.inf, guess=1.0))), BoundsError,
+          ("at least one finite bound",)),
+        C("tf-before-t0", "fixed tf before t0", solve(make(t0=2.0, tf=1.0)), BoundsError,
+          ("final time", "initial")),
+        C("tf-text", "tf given as text", solve(make(tf="ten")), ProblemDefinitionError,
+          ("tf must be a float or ocp.FreeTime",)),
+        # -- functions -----------------------------------------------------------------------
+        C("dyn-raises", "dynamics raises", solve(make(dynamics=_raiser("boom"))), EvaluationError,
+          ("dynamics() raised ZeroDivisionError", "boom")),
+        C("math-on-symbol", "math.cos applied to a CasADi symbol (silently NaN)",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.vertcat(x[1], u[0] * math.cos(x[0])))),
+          EvaluationError, ("NaN constant", "ca.cos")),
+        C("cost-vector", "running cost is a vector",
+          solve(make(running_cost=lambda s, x, u, t, p: ca.vertcat(u[0], u[0]))), EvaluationError,
+          ("running_cost()", "scalar")),
+        C("path-tuple", "path constraint without upper bound",
+          solve(make(path_constraints=lambda s, x, u, t, p: [(x[0], 0.0)])), ProblemDefinitionError,
+          ("path_constraints()", "(expression, lower, upper)")),
+        C("path-inverted", "path constraint lower > upper",
+          solve(make(path_constraints=lambda s, x, u, t, p: [(x[0] + x[1], 1.0, -1.0)])), BoundsError,
+          ("path_constraints()", "lower bound")),
+        C("boundary-shape", "boundary constraint bounds of the wrong length",
+          solve(make(boundary_constraints=lambda s, t0, x0, tf, xf, p: [(xf, [0, 0, 0], 1.0)])),
+          ProblemDefinitionError, ("boundary_constraints()", "2 expressions")),
+        C("nan-at-guess", "dynamics NaN at the initial guess",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.vertcat(x[1], ca.sqrt(x[1] - 1) + u[0]))),
+          EvaluationError, ("dynamics()", "nan", "initial guess")),
+        C("cost-inf-at-guess", "objective infinite at the initial guess",
+          solve(make(terminal_cost=lambda s, t0, x0, tf, xf, p: 1 / (xf[0] - 1))), EvaluationError,
+          ("objective is inf", "initial guess")),
+        C("mx-symbol", "dynamics builds its own MX symbol",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.MX.sym("y", 2))), EvaluationError, ("MX",)),
+        C("not-a-problem", "solve(object())", solve(object()), ProblemDefinitionError,
+          ("expected an ocp.OptimalControlProblem",)),
+        # -- method options and solve arguments ------------------------------------------------
+        C("nodes-zero", "nodes = 0", solve(nodes=0), MethodOptionError, ("nodes", ">= 1")),
+        C("nodes-float", "nodes = 2.5", solve(nodes=2.5), MethodOptionError, ("nodes", "whole number")),
+        C("intervals-zero", "intervals = 0", solve(intervals=0), MethodOptionError, ("intervals",)),
+        C("mesh-negative", "mesh with a negative fraction", solve(mesh=[0.5, -0.5]), MethodOptionError,
+          ("mesh fractions must be positive",)),
+        C("nodes-list-length", "per-interval nodes of the wrong length", solve(nodes=[4, 4], intervals=3),
+          MethodOptionError, ("2 values", "3 intervals")),
+        C("unknown-transcription", "transcription 'gauss'", solve(transcription="gauss"),
+          UnknownNameError, ("unknown transcription 'gauss'", "lg")),
+        C("unknown-solver", "solver 'snopt'", lambda: ocp.solve(make(), solver="snopt"),
+          UnknownNameError, ("unknown solver 'snopt'", "ipopt")),
+        C("unknown-transform", "transform 'magic'", solve(transforms=["magic"]), UnknownNameError,
+          ("unknown transform 'magic'",)),
+        C("guess-mismatch", "a guess array without matching times",
+          solve(guess={"t": [0, 1, 2], "states": {"x": [0, 1]}}), MethodOptionError,
+          ("guess of 'x'", "2 values", "3")),
+        # -- CLI input ------------------------------------------------------------------------
+        C("param-syntax", "--param without '='", _params(["noequals"]), ParamError, ("NAME=VALUE",)),
+        C("param-unknown", "--param bogus=1", _params(["bogus=1"]), ParamError,
+          ("no setting 'bogus'", "omega_max=")),
+        C("param-type", "--param omega_max=fast", _params(["omega_max=fast"]), ParamError,
+          ("expects a number",)),
+        C("param-length", "--param target=1,2", _params(["target=1,2"]), ParamError, ("expects 3 values",)),
+        C("param-empty", "--param omega_max=", _params(["omega_max="]), ParamError, ("has no value",)),
+        C("unknown-problem", "ocp solve no-such-problem",
+          lambda: ocp.registry.get("problems", "no-such-problem"), UnknownNameError,
+          ("unknown problem 'no-such-problem'", "quadrotor")),
+        # -- solution files -------------------------------------------------------------------
+        C("file-truncated", "a truncated solution file", _file(f"{tmpdir}/trunc.json", '{"format": "ocp'),
+          SolutionFileError, ("truncated or corrupt",)),
+        C("file-foreign", "a JSON file that is not a solution", _file(f"{tmpdir}/foreign.json", "[1, 2]"),
+          SolutionFileError, ("not an ocpkit solution file",)),
+        C("file-newer", "a solution file of a newer format version",
+          _file(f"{tmpdir}/newer.json", json.dumps({"format": "ocpkit-solution", "format_version": 99})),
+          SolutionFileError, ("format version 99", "upgrade")),
+        C("file-missing-field", "a solution file with a field missing",
+          _file(f"{tmpdir}/partial.json", json.dumps({"format": "ocpkit-solution", "format_version": 1})),
+          SolutionFileError, ("missing or has a malformed field",)),
+        C("file-absent", "a solution file that does not exist",
+          lambda: ocp.load_solution(f"{tmpdir}/does-not-exist.json"), SolutionFileError,
+          ("no solution file",)),
+    ]

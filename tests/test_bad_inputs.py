@@ -1,0 +1,56 @@
+"""The bad-input catalogue: each case raises its own error type, names the problem, and no solver runs."""
+
+import pytest
+
+import ocp
+from bad_inputs import cases
+
+
+def _ids():
+    return [c.id for c in cases()]
+
+
+@pytest.mark.parametrize("case", cases(), ids=_ids())
+def test_bad_input_is_rejected_before_solving(case, tmp_path):
+    case = {c.id: c for c in cases(str(tmp_path))}[case.id]
+    with pytest.raises(case.error) as info:
+        case.run()
+    assert isinstance(info.value, ocp.OcpError)
+    msg = str(info.value)
+    for w in case.words:
+        assert w in msg, f"{w!r} not in: {msg}"
+
+
+def test_catalogue_has_at_least_30_distinct_cases():
+    cs = cases()
+    assert len({c.id for c in cs}) == len(cs) >= 30
+
+
+def test_a_valid_problem_does_reach_the_tripwire():
+    from bad_inputs import solve
+
+    with pytest.raises(AssertionError, match="a solver ran"):
+        solve(nodes=5)()
+
+
+def test_unknown_option_warns_listing_the_known_ones():
+    from bad_inputs import Tripwire, make
+
+    with pytest.warns(ocp.UnknownOptionWarning, match="no option 'tolerance'"):
+        with pytest.raises(AssertionError):
+            ocp.solve(make(), solver=Tripwire, nodes=4, tolerance=1e-3)
+    with pytest.warns(ocp.UnknownOptionWarning, match="transcription 'lg' has no option 'colour'"):
+        with pytest.raises(AssertionError):
+            ocp.solve(make(), solver=Tripwire(), nodes=4, transcription_options={"colour": "red"})
+
+
+def test_docs_catalogue_is_up_to_date():
+    import os
+    import sys
+
+    here = os.path.dirname(__file__)
+    sys.path.insert(0, os.path.join(here, "..", "docs"))
+    from gen_error_catalogue import render
+
+    with open(os.path.join(here, "..", "docs", "error-catalogue.md")) as fh:
+        assert fh.read() == render(), "run `python docs/gen_error_catalogue.py`"
