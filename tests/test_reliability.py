@@ -101,3 +101,31 @@ def test_save_load_round_trip_random(tmp_path_factory, values, objective, messag
     assert got.shape == arr.shape
     assert np.array_equal(got, arr, equal_nan=True)
     assert back.objective_min == objective and back.message == message
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.text(max_size=40), max_size=4))
+def test_param_parser_never_raises_anything_but_param_error(items):
+    from ocp.params import ParamError, parse_params
+    from problems.quadrotor import Quadrotor
+
+    try:
+        out = parse_params(items, Quadrotor)
+    except ParamError as exc:
+        assert str(exc)
+    else:
+        assert set(out) <= {"target", "omega_max", "position_bound", "speed_bound", "angle_bound",
+                            "rate_bound", "tf_upper"}
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(["omega_max", "target", "position_bound", "angle_bound"]),
+       st.text(alphabet="0123456789.,-+eE()[]infa ", max_size=25))
+def test_param_parser_on_plausible_values(name, text):
+    from ocp.params import ParamError, parse_params
+    from problems.quadrotor import Quadrotor
+
+    try:
+        parse_params([f"{name}={text}"], Quadrotor)
+    except ParamError as exc:
+        assert name in str(exc) or "NAME=VALUE" in str(exc) or "value" in str(exc)
