@@ -31,7 +31,11 @@ BUILTINS: dict[str, dict[str, str]] = {
     "problems": {
         "quadrotor": "problems.quadrotor:Quadrotor",
     },
-    "transforms": {},
+    "transforms": {
+        "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",
+        "exact-penalty": "ocp.transforms.terminal:ExactPenaltyConversion",
+        "time-normalisation": "ocp.transforms.time:TimeNormalisation",
+    },
 }
 
 

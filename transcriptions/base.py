@@ -502,6 +502,10 @@ class TranscribedProblem:
         if lam_g is not None:
             sol.extras["lam_path"] = lam_g[lay.path_rows].T.copy() if lay.path_rows.size else np.zeros((len(lay.colloc), 0))
             sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
+        if lam_x is not None:
+            # multipliers of the final-state bounds (physical units, L = f + lam_x^T x): for a
+            # fixed final value this is the sensitivity of the objective to that value
+            sol.extras["lam_x_final"] = np.asarray(lam_x, float)[lay.x_index[:, -1]].copy()
         sol.attach(model)
         return sol
 

@@ -1,0 +1,187 @@
+"""The transform protocol, chains of transforms and the derived-problem helper.
+
+A transform is a stateless object (its constructor arguments are options, not
+state) with the shape of cvxpy's reductions::
+
+    accepts(problem) -> bool
+    apply(problem)   -> (new_problem, inverse_data)
+    invert(solution, inverse_data) -> solution
+
+``apply`` never modifies ``problem``; it returns a new
+:class:`~ocp.problem.OptimalControlProblem` (or ``problem`` itself when there
+is nothing to do) and everything ``invert`` needs.  ``invert`` maps a
+solution of the new problem to a solution of the problem given to ``apply``:
+its states, controls, parameters, times and objective, and it records what the
+transform did in ``solution.transforms`` (a list of dicts, in the order the
+transforms were applied).  :class:`Chain` composes transforms.
+
+:class:`DerivedProblem` is the building block of transforms that change a
+problem: a problem that copies every declaration of a base problem and
+delegates each function to it, passing only the base's own static parameters
+(transforms append theirs after the base's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Sequence
+
+from ..errors import ProblemDefinitionError
+from ..problem import OptimalControlProblem
+
+#: problem attributes a derived problem copies from its base
+_COPIED = ("name", "states", "controls", "parameters", "initial", "final", "t0", "tf", "sense",
+           "published_optimum", "published_final_time", "source", "tolerance", "default_method",
+           "description", "plot_groups", "trajectory_3d")
+
+
+class Transform:
+    """Base class of problem transforms (see the module docstring).
+
+    Subclasses set ``name`` (the registry name) and implement :meth:`apply`
+    and :meth:`invert`; :meth:`accepts` defaults to "any problem".
+    """
+
+    name: str = "transform"
+
+    def accepts(self, problem: OptimalControlProblem) -> bool:
+        """Whether :meth:`apply` can transform ``problem``."""
+        return isinstance(problem, OptimalControlProblem)
+
+    def apply(self, problem: OptimalControlProblem) -> tuple[OptimalControlProblem, Any]:
+        """The transformed problem and the data :meth:`invert` needs."""
+        raise NotImplementedError(f"transform {self.name!r} must implement apply(problem)")
+
+    def invert(self, solution, inverse_data: Any):
+        """A solution of the problem given to :meth:`apply` from one of the transformed problem."""
+        raise NotImplementedError(f"transform {self.name!r} must implement invert(solution, data)")
+
+    def options(self) -> dict[str, Any]:
+        """The options of this transform (recorded in ``solution.transforms``)."""
+        return {}
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{k}={v!r}" for k, v in self.options().items())
+        return f"{type(self).__name__}({s})"
+
+
+class Chain(Transform):
+    """Transforms applied in order and inverted in reverse order.
+
+    Parameters
+    ----------
+    transforms : sequence of Transform
+        Instances (use :func:`ocp.solve.resolve_transforms` for names).
+    """
+
+    name = "chain"
+
+    def __init__(self, transforms: Sequence[Transform]):
+        self.transforms = list(transforms)
+
+    def accepts(self, problem: OptimalControlProblem) -> bool:
+        return not self.transforms or self.transforms[0].accepts(problem)
+
+    def apply(self, problem: OptimalControlProblem):
+        data = []
+        for t in self.transforms:
+            if not t.accepts(problem):
+                raise ProblemDefinitionError(
+                    f"transform {t.name!r} does not accept problem {problem.name!r} "
+                    f"(after {', '.join(d[0].name for d in data) or 'no other transform'}); "
+                    "change the order of the chain or drop it"
+                )
+            problem, d = t.apply(problem)
+            data.append((t, d))
+        return problem, data
+
+    def invert(self, solution, inverse_data):
+        for t, d in reversed(inverse_data):
+            solution = t.invert(solution, d)
+        return solution
+
+    def options(self) -> dict[str, Any]:
+        return {"transforms": [t.name for t in self.transforms]}
+
+
+class DerivedProblem(OptimalControlProblem):
+    """A problem that copies ``base`` and delegates every function to it.
+
+    Subclasses override the functions they change.  ``self.base`` is the base
+    problem, ``self.n_base_parameters`` the number of its static parameters:
+    the first entries of ``p``; :meth:`base_p` slices them off.
+
+    Parameters
+    ----------
+    base : OptimalControlProblem
+        The problem to derive from (not modified).
+    """
+
+    def __init__(self, base: OptimalControlProblem):
+        self.base = base
+        for attr in _COPIED:
+            setattr(self, attr, getattr(base, attr))
+        self.states = list(base.states)
+        self.controls = list(base.controls)
+        self.parameters = list(base.parameters or [])
+        self.initial = dict(base.initial or {})
+        self.final = dict(base.final or {})
+        self.n_base_parameters = len(self.parameters)
+        self._settings = base.settings()
+
+    def base_p(self, p):
+        """The base problem's static parameters (the first entries of ``p``)."""
+        return p[0:self.n_base_parameters]
+
+    def dynamics(self, x, u, t, p):
+        return self.base.dynamics(x, u, t, self.base_p(p))
+
+    def running_cost(self, x, u, t, p):
+        return self.base.running_cost(x, u, t, self.base_p(p))
+
+    def terminal_cost(self, t0, x0, tf, xf, p):
+        return self.base.terminal_cost(t0, x0, tf, xf, self.base_p(p))
+
+    def path_constraints(self, x, u, t, p):
+        return list(self.base.path_constraints(x, u, t, self.base_p(p)) or [])
+
+    def boundary_constraints(self, t0, x0, tf, xf, p):
+        return list(self.base.boundary_constraints(t0, x0, tf, xf, self.base_p(p)) or [])
+
+    def guess(self):
+        return self.base.guess()
+
+    def check(self) -> None:
+        self.base.check()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.base!r})"
+
+
+def unique_name(wanted: str, problem: OptimalControlProblem) -> str:
+    """``wanted``, or ``wanted`` with a numeric suffix if the problem already uses the name."""
+    taken = {v.name for v in list(problem.states) + list(problem.controls) + list(problem.parameters or [])}
+    name, k = wanted, 1
+    while name in taken:
+        name, k = f"{wanted}.{k}", k + 1
+    return name
+
+
+def derived_solution(solution, **changes):
+    """A copy of ``solution`` with ``changes``; containers copied, verification and model link cleared.
+
+    The copy is not linked to a model; the caller attaches the model of the
+    problem it now refers to.
+    """
+    changes.setdefault("stats", dict(solution.stats))
+    changes.setdefault("extras", dict(solution.extras))
+    changes.setdefault("transforms", list(solution.transforms))
+    changes.setdefault("verification", None)
+    return dataclasses.replace(solution, **changes)
+
+
+def attach_original(solution, problem: OptimalControlProblem):
+    """Link ``solution`` to the compiled ``problem`` (so verify() checks the original constraints)."""
+    from ..model import compile_problem
+
+    return solution.attach(compile_problem(problem))
