@@ -133,8 +133,10 @@ class PenalisedTerminalProblem(DerivedProblem):
         Prefix of the slack parameter names.
     """
 
-    def __init__(self, base: OptimalControlProblem, weights: Mapping[str, float], prefix: str = "tc"):
+    def __init__(self, base: OptimalControlProblem, weights: Mapping[str, float], prefix: str = "tc",
+                 guess: Mapping[str, Any] | None = None):
         super().__init__(base)
+        self._guess = None if guess is None else dict(guess)
         names = self.state_names
         self.converted = []   # (state index, state name, target, weight, plus name, minus name)
         for n, w in weights.items():
@@ -154,6 +156,9 @@ class PenalisedTerminalProblem(DerivedProblem):
             target = float(self.final.pop(n))
             self.converted.append((names.index(n), n, target, w, sp, sm))
         self.n_slack_parameters = 2 * len(self.converted)
+
+    def guess(self):
+        return dict(self._guess) if self._guess is not None else self.base.guess()
 
     def _slacks(self, p):
         k = self.n_base_parameters
@@ -318,12 +323,18 @@ class ExactPenaltyConversion(Transform):
         Lower bound of a weight (a zero multiplier would leave the slacks unpenalised).
     solve_options : dict, optional
         Keyword arguments of the first ``ocp.solve`` (e.g. ``{"nodes": 30}``).
+    warm_start : bool
+        Start the converted solve from the first solution (default False: from the
+        problem's own guess, so the second solve shows what the converted problem
+        finds by itself).
     """
 
     name = "exact-penalty"
 
     def __init__(self, factor: float = 2.0, threshold: float = 0.1, states: Sequence[str] | None = None,
-                 min_weight: float = 1e-3, solve_options: Mapping[str, Any] | None = None):
+                 min_weight: float = 1e-3, solve_options: Mapping[str, Any] | None = None,
+                 warm_start: bool = False):
+        self.warm_start = bool(warm_start)
         self.factor = float(factor)
         if not (math.isfinite(self.factor) and self.factor > 1.0):
             raise MethodOptionError(
@@ -336,7 +347,7 @@ class ExactPenaltyConversion(Transform):
 
     def options(self) -> dict[str, Any]:
         return {"factor": self.factor, "threshold": self.threshold, "states": self.states,
-                "min_weight": self.min_weight, "solve_options": {k: repr(v) for k, v in self.solve_options.items()}}
+                "min_weight": self.min_weight, "warm_start": self.warm_start, "solve_options": {k: repr(v) for k, v in self.solve_options.items()}}
 
     def apply(self, problem: OptimalControlProblem):
         from ..solve import solve
@@ -372,7 +383,8 @@ class ExactPenaltyConversion(Transform):
                        "first_solve": {"objective": float(first.objective), "status": first.status,
                                        "iterations": int(first.stats.get("iterations", 0)),
                                        "wall_time_s": float(first.stats.get("wall_time_s", math.nan))}})
-        new = PenalisedTerminalProblem(problem, weights, prefix="ep")
+        new = PenalisedTerminalProblem(problem, weights, prefix="ep",
+                                       guess=_solution_guess(first) if self.warm_start else None)
         return new, _inverse_data(problem, new, record)
 
     def invert(self, solution, inverse_data):
@@ -382,3 +394,17 @@ class ExactPenaltyConversion(Transform):
             return out
         out = _invert_penalised(solution, inverse_data, inverse_data["record"])
         return attach_original(out, inverse_data["problem"])
+
+
+def _solution_guess(sol) -> dict:
+    """An initial guess (problem.guess() format) from a solution: its trajectory, slacks at 0."""
+    g = {"t": np.asarray(sol.t, float).copy(),
+         "states": {n: np.asarray(v, float).copy() for n, v in sol.states.items()},
+         "controls": {n: np.asarray(v, float).copy() for n, v in sol.controls.items()},
+         "parameters": dict(sol.parameters)}
+    m = sol.model
+    if m is not None and m.tf.free:
+        g["tf"] = float(sol.tf)
+    if m is not None and m.t0.free:
+        g["t0"] = float(sol.t0)
+    return g
