@@ -27,6 +27,7 @@ from .nlp import NLP, STATUSES, NLPResult
 from .problem import FreeTime, Method, OptimalControlProblem, Variable
 from .solution import Solution
 from .solve import solve
+from . import transforms  # noqa: E402 - ocp.transforms.TerminalConstraintConversion, ...
 
 __version__ = "0.1.0"
 

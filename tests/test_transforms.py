@@ -219,6 +219,28 @@ def test_time_normalisation_round_trip():
     assert fb.segments[0].t_start == pytest.approx(fb.t0) and fb.segments[-1].t_end == pytest.approx(fb.tf)
 
 
+def test_protocol_by_hand():
+    """apply -> solve the new problem -> invert, without the solve front end."""
+    p = TwoChannel(d1=1.0, d2=20.0, free_time=True)
+    t = TimeNormalisation()
+    assert t.accepts(p)
+    new, data = t.apply(p)
+    assert isinstance(p.tf, ocp.FreeTime) and p.parameter_names == []     # the original is untouched
+    raw = ocp.solve(new, nodes=10)
+    assert raw.tf == 1.0 and raw.parameter_names == ["time.tf"]
+    sol = t.invert(raw, data)
+    assert sol.model.tf.free and sol.model.parameter_names == []           # linked to the original
+    assert sol.tf == pytest.approx(raw.parameters["time.tf"], rel=1e-15)
+    assert sol.verify()["terminal_error"] < 1e-9
+    assert raw.parameter_names == ["time.tf"] and raw.tf == 1.0            # invert does not modify its input
+    # Case 1 keeps the model link too
+    q = TwoChannel(d1=5.0, d2=20.0)
+    new, data = TerminalConstraintConversion().apply(q)
+    s1 = TerminalConstraintConversion().invert(ocp.solve(new, nodes=10), data)
+    assert s1.transforms[0]["case"] == 1 and s1.transforms[0]["converted"] == []
+    assert s1.verify()["terminal_error"] < 1e-9
+
+
 def test_chain_inverts_in_reverse_order():
     p = TwoChannel(d1=1.0, d2=20.0, free_time=True)
     chain = Chain([TerminalConstraintConversion(), TimeNormalisation()])

@@ -168,16 +168,18 @@ def unique_name(wanted: str, problem: OptimalControlProblem) -> str:
 
 
 def derived_solution(solution, **changes):
-    """A copy of ``solution`` with ``changes``; containers copied, verification and model link cleared.
+    """A copy of ``solution`` with ``changes``; containers copied, verification cleared.
 
-    The copy is not linked to a model; the caller attaches the model of the
-    problem it now refers to.
+    The copy keeps the model link of ``solution``; a transform that changed the
+    problem attaches the model of the problem the copy now refers to
+    (:func:`attach_original`).
     """
     changes.setdefault("stats", dict(solution.stats))
     changes.setdefault("extras", dict(solution.extras))
     changes.setdefault("transforms", list(solution.transforms))
     changes.setdefault("verification", None)
-    return dataclasses.replace(solution, **changes)
+    out = dataclasses.replace(solution, **changes)
+    return out.attach(solution.model)
 
 
 def attach_original(solution, problem: OptimalControlProblem):
