@@ -432,11 +432,12 @@ def write_doc(results, records, omegas, sweep, sweep_rows, weights, wrows, figs,
         a("")
     a("## Notes")
     a("")
-    a(f"* Propagation errors are large for every method ({tI['prop']:.3g} and {tII['prop']:.3g} for the "
-      "traditional solutions): integrating the open-loop, nearly bang-bang rotor commands through a "
-      "single degree-29 control interpolant does not reproduce the trajectory of this unstable "
-      "vehicle. This is a property of one-interval LG on this problem (a mesh with several intervals "
-      "would be needed), not of the transforms; the paper reports no such check.")
+    a(f"* Propagation errors are large for every solution that flies to the target ({tI['prop']:.3g} "
+      f"and {tII['prop']:.3g} for the traditional solutions): integrating the open-loop, nearly "
+      "bang-bang rotor commands through a single degree-29 control interpolant does not reproduce the "
+      "trajectory of this unstable vehicle. It is the same with and without the transforms, so it "
+      "belongs to one-interval LG on this problem (whether a multi-interval mesh cures it is not "
+      "measured here); the paper reports no such check.")
     a("* In condition II the y and z speeds sit at their 10 m/s bounds for most of the flight and tf is "
       "set by them; the x coordinate is then free to wander (the +-30 m wiggle in Fig. 8) at no cost: "
       "that part of the minimiser is not unique.")
