@@ -28,7 +28,8 @@ class TwoChannel(ocp.OptimalControlProblem):
 
     name = "two-channel"
 
-    def __init__(self, d1=1.0, d2=20.0, free_time=False, weight_l1=False):
+    def __init__(self, d1=1.0, d2=20.0, free_time=False, weight_l1=False, path=False):
+        self.path = path
         self.states = [ocp.Variable("x1"), ocp.Variable("v1"), ocp.Variable("x2"), ocp.Variable("v2")]
         self.controls = [ocp.Variable("u1"), ocp.Variable("u2")]
         self.initial = {"x1": 0.0, "v1": 0.0, "x2": 0.0, "v2": 0.0}
@@ -45,6 +46,10 @@ class TwoChannel(ocp.OptimalControlProblem):
 
     def running_cost(self, x, u, t, p):
         return u[0] ** 2 + u[1] ** 2
+
+    def path_constraints(self, x, u, t, p):
+        # a time-dependent speed limit (active at the optimum): checks the time mapping of a transform
+        return [(x[3] + 0.1 * t, -math.inf, 0.55)] if self.path else []
 
     def terminal_cost(self, t0, x0, tf, xf, p):
         out = tf if self.free_time else 0
@@ -217,6 +222,27 @@ def test_time_normalisation_round_trip():
     assert fb.tf - fb.t0 == pytest.approx(math.sqrt(6), rel=1e-8)
     assert fb.objective == pytest.approx(8 / math.sqrt(6), rel=1e-9)
     assert fb.segments[0].t_start == pytest.approx(fb.t0) and fb.segments[-1].t_end == pytest.approx(fb.tf)
+
+
+def test_time_normalisation_maps_path_constraints():
+    p = TwoChannel(d1=1.0, d2=1.0, free_time=True, path=True)
+    ref = ocp.solve(p, nodes=15)
+    sol = ocp.solve(p, nodes=15, transforms=["time-normalisation"])
+    free = ocp.solve(TwoChannel(d1=1.0, d2=1.0, free_time=True), nodes=15)
+    assert ref.success and sol.success
+    assert ref.tf > free.tf + 1e-3                      # the constraint is active
+    assert sol.tf == pytest.approx(ref.tf, rel=1e-8)
+    assert sol.objective == pytest.approx(ref.objective, rel=1e-9)
+    np.testing.assert_allclose(sol.state_values, ref.state_values, atol=1e-7)
+    assert sol.verify()["max_path_violation"] < 1e-7
+
+
+def test_cli_unknown_transform_is_a_one_line_error(capsys):
+    from ocp.cli import main
+
+    assert main(["solve", "quadrotor", "--transform", "terminal-convertion", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "terminal-convertion" in err and "terminal-conversion" in err
 
 
 def test_protocol_by_hand():
