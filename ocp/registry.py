@@ -45,7 +45,11 @@ BUILTINS: dict[str, dict[str, str]] = {
         "moon-lander": "problems.moon_lander:MoonLander",
         "catalyst-mixing": "problems.catalyst_mixing:CatalystMixing",
     },
-    "transforms": {},
+    "transforms": {
+        "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",
+        "exact-penalty": "ocp.transforms.terminal:ExactPenaltyConversion",
+        "time-normalisation": "ocp.transforms.time:TimeNormalisation",
+    },
 }
 
 
