@@ -47,6 +47,22 @@ control / omega_max**2, tf / tf_guess); every defect row is divided by the
 scale of its state.  The dynamics are one SX casadi.Function evaluated at all
 nodes with ``Function.map(N)``; IPOPT (MUMPS, exact Hessian) solves the NLP.
 
+Derivatives: the constraint Jacobian handed to nlpsol (option ``jac_g``) is
+exact and assembled from structure: the linear block D (x) I_12 is a
+constant, and only the node-local terms (tf-t0)/2 f_k and the 12 quadrature
+rows are differentiated by CasADi AD.  It matches CasADi's whole-g Jacobian
+to ~1e-14, but the whole-g Jacobian needs hundreds of sweeps over the
+expression graph (dense D couples all nodes and tf couples all rows), so
+building nlpsol without this took ~0.9 s at N = 30 and ~5.8 s at N = 60.
+The Hessian of the Lagrangian is CasADi's default (exact, SX).
+
+Known behaviour: the optimum contains a long cruise arc with |vy| = |vz| = 10
+(speed bounds active) on which controls and attitude are not unique.  The
+problem is therefore degenerate: IPOPT regularises the Hessian in most
+iterations, and at N >= 40 the iteration count depends on rounding (BLAS
+threads, MUMPS ordering) and ranges from about 50 to 500.  Nearby local
+solutions give final times a few 1e-5 apart (relative).
+
 Usage
 -----
     python benchmarks/quadrotor_handwritten.py --nodes 20 30 40 60 --repeat 3
@@ -237,11 +253,14 @@ def solve_handwritten(
         # part D (x) I_12 is a constant matrix and only the node-local
         # nonlinear part h*f (a few forward sweeps) and the 12 quadrature
         # rows (12 reverse sweeps) are differentiated by AD.
-        n_z = z.numel()
-        d_lin = np.zeros((N_X * n, n_z))
-        d_lin[:, : N_X * (n + 1)] = np.kron(dmat, np.eye(N_X))
+        # d vec(X D^T) / d vec(X) = D (x) I_12 (column-major vec); zero
+        # columns for U, X_f and tf.
+        d_lin = ca.horzcat(
+            ca.kron(ca.DM(dmat), ca.DM.eye(N_X)),
+            ca.DM(N_X * n, N_U * n + N_X + 1),
+        )
         jac = ca.vertcat(
-            ca.sparsify(ca.DM(d_lin)) - ca.jacobian(ca.vec(h_f), z),
+            d_lin - ca.jacobian(ca.vec(h_f), z),
             ca.jacobian(quad, z),
         )
         p_empty = ca.SX.sym("p", 0)
@@ -288,6 +307,7 @@ def solve_handwritten(
         "print_level": 0,
         "hessian_approximation": "exact",
         "linear_solver": "mumps",
+        "sb": "yes",  # no IPOPT banner
     }
     if ipopt_options:
         opts.update(ipopt_options)
@@ -308,7 +328,8 @@ def solve_handwritten(
     xf_opt = z_opt[n_state_vars + N_U * n : n_state_vars + N_U * n + N_X] * s_x
     # X_f's position is pinned by its bounds, so measure the terminal error on
     # the final state implied by the dynamics: X_0 + (tf-t0)/2 sum_k w_k f_k.
-    x_end_quad = ca.Function("x_end", [z], [(xs[:, 0] + ca.mtimes(h_f, ca.DM(quad_w))) * s_x_dm])
+    x_end = (xs[:, 0] + ca.mtimes(h_f, ca.DM(quad_w))) * s_x_dm
+    x_end_quad = ca.Function("x_end", [z], [x_end])
     pos_err = np.asarray(x_end_quad(z_opt)).ravel()[:3] - target
     return {
         "final_time": float(z_opt[-1] * s_t),
@@ -341,7 +362,7 @@ def main() -> None:
                              "a whole (slow construction; for checking)")
     args = parser.parse_args()
 
-    header = (f"{'N':>4} {'omega_max':>9} {'tf [s]':>12} {'status':>22} "
+    header = (f"{'N':>4} {'omega_max':>9} {'tf [s]':>12} {'status':>26} "
               f"{'iter':>5} {'wall [s]':>9} {'solve [s]':>9} "
               f"{'nvar':>5} {'ncon':>5} {'|pos err|':>9}")
     print(header)
@@ -355,10 +376,10 @@ def main() -> None:
             res = min(runs, key=lambda r: r["wall_time_s"])
             pos_err = res["terminal_position_error"]
             print(f"{n:>4} {om:>9.1f} {res['final_time']:>12.8f} "
-                  f"{res['status']:>22} {res['iterations']:>5} "
+                  f"{res['status']:>26} {res['iterations']:>5} "
                   f"{res['wall_time_s']:>9.4f} {res['solve_time_s']:>9.4f} "
                   f"{res['n_variables']:>5} {res['n_constraints']:>5} "
-                  f"{pos_err:>9.2e}")
+                  f"{pos_err:>9.2e}", flush=True)
 
 
 if __name__ == "__main__":

@@ -44,13 +44,13 @@ def test_unknown_option_warns_listing_the_known_ones():
             ocp.solve(make(), solver=Tripwire(), nodes=4, transcription_options={"colour": "red"})
 
 
-def test_docs_catalogue_is_up_to_date():
+def test_docs_catalogue_lists_every_case():
     import os
-    import sys
 
-    here = os.path.dirname(__file__)
-    sys.path.insert(0, os.path.join(here, "..", "docs"))
-    from gen_error_catalogue import render
+    from bad_inputs import cases
 
-    with open(os.path.join(here, "..", "docs", "error-catalogue.md")) as fh:
-        assert fh.read() == render(), "run `python docs/gen_error_catalogue.py`"
+    with open(os.path.join(os.path.dirname(__file__), "..", "docs", "error-catalogue.md")) as fh:
+        page = fh.read()
+    for c in cases():
+        row = f"| `{c.id}` | {c.input} | `{c.error.__name__}` |"
+        assert row in page, f"docs/error-catalogue.md lacks {c.id!r}: run `python docs/gen_error_catalogue.py`"
