@@ -1,7 +1,7 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list [--json]``.
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -45,7 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
-    sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    ls.add_argument("--json", action="store_true",
+                    help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
     return p
 
 
@@ -158,12 +160,17 @@ def cmd_list(args) -> int:
 
     from . import registry
 
+    rows = registry.listing()
+    if getattr(args, "json", False):
+        _write_json({"entries": rows}, "-")
+        return 0
     table = Table(title="ocpkit registry")
     for col in ("kind", "name", "package", "loaded", "summary"):
         table.add_column(col)
-    for row in registry.listing():
-        table.add_row(row["kind"], row["name"], row["package"],
-                      "yes" if row["loaded"] else f"no ({row['error']})", row["summary"])
+    for row in rows:
+        pkg = f"{row['package']} {row['version']}".strip()
+        state = "yes" if row["loaded"] else ("" if row["refused"] else "no: ") + str(row["error"])
+        table.add_row(row["kind"], row["name"], pkg, state, row["summary"])
     Console(width=160).print(table)
     return 0
 

@@ -6,7 +6,9 @@ external plugins come from Python entry points in the groups
 ``ocpkit.transforms``.  Entry points are discovered once and cached; a plugin
 that fails to import gives a :class:`~ocp.errors.PluginWarning` naming it and
 the error, and everything else keeps working.  A plugin name that clashes with
-a built-in is refused (warning) and the built-in stays.
+a built-in is refused (warning) and the built-in stays; ``ocp list`` shows the
+refused entry.  :func:`get` also takes ``"module:attribute"`` for a class that
+is not registered at all (``ocp solve quadrotor --solver mypkg.backend:MyBackend``).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
-from .errors import PluginWarning, UnknownNameError
+from .errors import PluginError, PluginWarning, UnknownNameError
 
 KINDS = ("transcriptions", "solvers", "problems", "transforms")
 
@@ -47,8 +49,13 @@ class Entry:
     obj: Any = None
     error: str | None = None
     loaded: bool = False
+    version: str = ""
+    refused: bool = False
 
     def load(self) -> Any:
+        """Import the entry's object once; ``None`` (and ``error`` set) if that fails."""
+        if self.refused:
+            return None
         if self.loaded:
             return self.obj
         try:
@@ -72,32 +79,44 @@ class Entry:
 
 
 _cache: dict[str, dict[str, Entry]] = {}
+#: Entry points refused because their name clashes (kind -> entries), shown by ``ocp list``.
+_refused: dict[str, list[Entry]] = {}
 
 
 def _discover(kind: str) -> dict[str, Entry]:
-    entries = {name: Entry(kind, name, target, "ocpkit", True) for name, target in BUILTINS[kind].items()}
+    try:
+        own = metadata.version("ocpkit")
+    except Exception:  # noqa: BLE001 - not installed (PYTHONPATH checkout)
+        own = ""
+    entries = {name: Entry(kind, name, target, "ocpkit", True, version=own)
+               for name, target in BUILTINS[kind].items()}
+    refused: list[Entry] = []
+    _refused[kind] = refused
     try:
         eps = metadata.entry_points(group=f"ocpkit.{kind}")
     except Exception as exc:  # noqa: BLE001
         warnings.warn(f"could not read entry points of ocpkit.{kind}: {exc}", PluginWarning, stacklevel=3)
         eps = []
     for ep in eps:
-        pkg = getattr(getattr(ep, "dist", None), "name", None) or ep.value.split(":")[0].split(".")[0]
+        dist = getattr(ep, "dist", None)
+        pkg = getattr(dist, "name", None) or ep.value.split(":")[0].split(".")[0]
+        version = str(getattr(dist, "version", "") or "")
         if ep.name in entries:
             if entries[ep.name].builtin:
-                warnings.warn(
-                    f"plugin {ep.name!r} from package {pkg!r} is refused: the name clashes with the "
-                    f"built-in {kind[:-1]} {ep.name!r}; register it under another name",
-                    PluginWarning, stacklevel=3,
-                )
+                reason = (f"the name clashes with the built-in {kind[:-1]} {ep.name!r} "
+                          f"({entries[ep.name].target})")
             else:
-                warnings.warn(
-                    f"plugin {ep.name!r} from package {pkg!r} is refused: another plugin "
-                    f"({entries[ep.name].package!r}) already registers that {kind[:-1]} name",
-                    PluginWarning, stacklevel=3,
-                )
+                reason = (f"another plugin (package {entries[ep.name].package!r}) already registers "
+                          f"the {kind[:-1]} name {ep.name!r}")
+            warnings.warn(
+                f"plugin {ep.name!r} ({ep.value}) from package {pkg!r} is refused: {reason}; "
+                f"register it under another name in the entry-point group ocpkit.{kind}",
+                PluginWarning, stacklevel=3,
+            )
+            refused.append(Entry(kind, ep.name, ep.value, pkg, False, error=f"refused: {reason}",
+                                 loaded=True, version=version, refused=True))
             continue
-        e = Entry(kind, ep.name, ep.value, pkg, False)
+        e = Entry(kind, ep.name, ep.value, pkg, False, version=version)
         e._ep = ep  # type: ignore[attr-defined]
         entries[ep.name] = e
     return entries
@@ -115,6 +134,7 @@ def entries(kind: str) -> dict[str, Entry]:
 def refresh() -> None:
     """Forget the cache (e.g. after installing a plugin in the running process)."""
     _cache.clear()
+    _refused.clear()
 
 
 def available(kind: str) -> list[str]:
@@ -123,12 +143,31 @@ def available(kind: str) -> list[str]:
 
 
 def get(kind: str, name: str) -> Any:
-    """The class (or object) registered as ``name`` in ``kind``."""
+    """The class (or object) registered as ``name`` in ``kind``.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    name : str
+        A registered name, or ``"module:attribute"`` for an object that is not
+        registered (it is imported on the spot).
+
+    Raises
+    ------
+    UnknownNameError
+        No such name (the message lists the available ones).
+    PluginError
+        The plugin is registered but failed to import, or ``module:attribute``
+        cannot be imported.
+    """
     ents = entries(kind)
     singular = kind[:-1]
     if not isinstance(name, str):
         raise UnknownNameError(f"a {singular} name must be a string, got {type(name).__name__}")
     e = ents.get(name)
+    if e is None and ":" in name:
+        return _import_target(kind, name)
     if e is None:
         close = [n for n in ents if n.replace("_", "-") == name.lower().replace("_", "-")]
         hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -137,9 +176,23 @@ def get(kind: str, name: str) -> Any:
         )
     obj = e.load()
     if obj is None:
-        raise UnknownNameError(
-            f"{singular} {name!r} (package {e.package!r}) failed to load: {e.error}"
+        fix = "" if e.builtin else f"; fix or uninstall the package (pip uninstall {e.package})"
+        raise PluginError(
+            f"{singular} {name!r} ({e.target}, package {e.package!r}) failed to load: {e.error}{fix}"
         )
+    return obj
+
+
+def _import_target(kind: str, target: str) -> Any:
+    mod, _, attr = target.partition(":")
+    try:
+        obj = importlib.import_module(mod)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except Exception as exc:  # noqa: BLE001
+        raise PluginError(
+            f"cannot import {kind[:-1]} {target!r} (module:attribute): {type(exc).__name__}: {exc}"
+        ) from exc
     return obj
 
 
@@ -147,7 +200,10 @@ def register(kind: str, name: str, target: Any, package: str = "<runtime>") -> N
     """Register an object at run time (tests, notebooks); refuses built-in names."""
     ents = entries(kind)
     if name in ents and ents[name].builtin:
-        raise UnknownNameError(f"{name!r} is a built-in {kind[:-1]}; choose another name")
+        raise PluginError(
+            f"cannot register {name!r} from {package!r}: the name clashes with the built-in "
+            f"{kind[:-1]} {name!r} ({ents[name].target}); choose another name"
+        )
     e = Entry(kind, name, repr(target), package, False, obj=target, loaded=True)
     ents[name] = e
 
@@ -156,11 +212,12 @@ def listing() -> list[dict[str, Any]]:
     """Every entry of every kind with its package and load state (for ``ocp list``)."""
     rows = []
     for kind in KINDS:
-        for name, e in sorted(entries(kind).items()):
+        ents = entries(kind)
+        for e in sorted([*ents.values(), *_refused.get(kind, [])], key=lambda e: (e.name, e.refused)):
             obj = e.load()
-            rows.append({"kind": kind, "name": name, "package": e.package, "builtin": e.builtin,
-                         "loaded": obj is not None, "error": e.error,
-                         "summary": _summary(obj)})
+            rows.append({"kind": kind, "name": e.name, "package": e.package, "version": e.version,
+                         "target": e.target, "builtin": e.builtin, "loaded": obj is not None,
+                         "refused": e.refused, "error": e.error, "summary": _summary(obj)})
     return rows
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable, Sequence
 
-from . import registry
+from . import plugins, registry
 from .errors import MethodOptionError, ProblemDefinitionError, UnknownNameError
 from .model import compile_problem
 from .problem import OptimalControlProblem
@@ -19,9 +19,11 @@ def resolve_problem(problem: Any, **settings: Any) -> OptimalControlProblem:
     """A problem instance from an instance, a class or a registry name (+ settings)."""
     if isinstance(problem, str):
         problem = registry.get("problems", problem)
+        plugins.check_problem(problem)
     if isinstance(problem, type):
         if not issubclass(problem, OptimalControlProblem):
-            raise ProblemDefinitionError(f"{problem.__name__} is not an ocp.OptimalControlProblem subclass")
+            raise ProblemDefinitionError(
+                f"{plugins.origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass")
         try:
             problem = problem(**settings)
         except TypeError as exc:
@@ -61,7 +63,7 @@ def resolve_transcription(transcription: Any, nodes=None, intervals=None, mesh=N
             kw["intervals"] = intervals
         if mesh is not None:
             kw["mesh"] = mesh
-        return transcription(**kw, **options)
+        return plugins.construct(transcription, "transcriptions", kw, options)
     if nodes is not None or intervals is not None or mesh is not None or options:
         raise MethodOptionError(
             "nodes/intervals/mesh/transcription options go with a transcription name or class, "
@@ -80,12 +82,13 @@ def resolve_solver(solver: Any, options: dict | None = None):
     if isinstance(solver, str):
         solver = registry.get("solvers", solver)
     if isinstance(solver, type):
-        return solver(**options)
-    if options:
-        for k, v in options.items():
-            solver.options[k] = v
+        return plugins.construct(solver, "solvers", {}, options)
     if not hasattr(solver, "solve"):
         raise UnknownNameError(f"solver must be a name, a Backend class or instance, got {solver!r}")
+    if options:
+        plugins.check_backend(solver)
+        for k, v in options.items():
+            solver.options[k] = v
     return solver
 
 
@@ -95,10 +98,8 @@ def resolve_transforms(transforms: Sequence[Any] | None) -> list:
         if isinstance(t, str):
             t = registry.get("transforms", t)
         if isinstance(t, type):
-            t = t()
-        for attr in ("apply", "invert"):
-            if not callable(getattr(t, attr, None)):
-                raise UnknownNameError(f"transform {t!r} has no {attr}() method")
+            t = plugins.construct(t, "transforms", {}, {})
+        plugins.check_transform(t)
         out.append(t)
     return out
 
@@ -163,26 +164,24 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     tr = resolve_transcription(transcription, nodes, intervals, mesh, transcription_options)
     backend = resolve_solver(solver, solver_opts)
     chain = resolve_transforms(transforms)
+    plugins.check_transcription(tr)
+    plugins.check_backend(backend)
 
     prob = user_problem
     inverse = []
     for t in chain:
-        if hasattr(t, "accepts") and not t.accepts(prob):
-            raise ProblemDefinitionError(
-                f"transform {getattr(t, 'name', type(t).__name__)!r} does not accept problem {prob.name!r}"
-            )
-        prob, data = t.apply(prob)
+        prob, data = plugins.apply_transform(t, prob)
         inverse.append((t, data))
 
     model = compile_problem(prob)
-    tp = tr.transcribe(model, guess)
-    result = backend.solve(tp.nlp, progress=progress)
+    tp = plugins.transcribe(tr, model, guess)
+    result = plugins.run_backend(backend, tp.nlp, progress)
     wall = time.perf_counter() - t_start
     sol = tp.solution(result, wall_time=wall)
     sol.stats["transcription_options"] = str(tr.describe())
     sol.stats["solver_options"] = str(backend.describe())
     for t, data in reversed(inverse):
-        sol = t.invert(sol, data)
+        sol = plugins.invert_transform(t, sol, data)
     if inverse:
         sol.attach(compile_problem(user_problem))
     if verify:

@@ -1,0 +1,1 @@
+"""Deliberately broken ocpkit plugins (see README.md)."""

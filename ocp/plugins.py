@@ -1,0 +1,444 @@
+"""The extension API's contract, checked where the front end crosses it.
+
+ocpkit has four kinds of extension (transcriptions, solvers, problems,
+transforms).  A plugin is a class registered under a name, built in
+(:data:`ocp.registry.BUILTINS`) or external (a Python entry point in the group
+``ocpkit.<kind>``).  The solve front end (:func:`ocp.solve`) calls every
+plugin through the helpers of this module, which check what goes in and what
+comes out and turn a plugin author's mistake (a missing method, a wrong return
+type or shape, a status outside :data:`ocp.nlp.STATUSES`) into an
+:class:`ocp.PluginError` that names the plugin, its package and what is wrong.
+
+The order in which the front end calls a plugin (see ``docs/plugins.md``)::
+
+    check_transcription(tr)          # hooks present; scheme(n) of every degree well-formed
+    check_backend(backend)           # solve()/describe() present, capabilities declared
+    check_transform(t)               # apply()/invert() present
+    problem, data = apply_transform(t, problem)   # for each transform, in order
+    tp = transcribe(tr, model, guess)             # -> object with .nlp (NLP) and .solution()
+    result = run_backend(backend, tp.nlp, progress)  # -> NLPResult, checked
+    sol = tp.solution(result, wall_time=...)
+    sol = invert_transform(t, sol, data)          # for each transform, in reverse order
+
+Transforms are duck-typed: any object with ``apply(problem) -> (problem,
+inverse_data)`` and ``invert(solution, inverse_data) -> solution`` (and
+optionally ``accepts(problem) -> bool``) is one; there is no required base
+class.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import OcpError, PluginError, ProblemDefinitionError
+
+#: Module prefixes of the code shipped with ocpkit (its exceptions are not re-wrapped).
+BUILTIN_MODULES = ("ocp.", "transcriptions.", "solvers.", "problems.")
+
+
+# --------------------------------------------------------------------------------------
+# naming the plugin
+# --------------------------------------------------------------------------------------
+def origin(obj: Any, kind: str | None = None) -> str:
+    """A phrase naming ``obj`` for error messages.
+
+    Parameters
+    ----------
+    obj : object
+        A plugin instance or class.
+    kind : str, optional
+        Registry kind (``"transcriptions"``, ``"solvers"``, ``"problems"``,
+        ``"transforms"``) to look the object up in; all kinds if omitted.
+
+    Returns
+    -------
+    str
+        E.g. ``"transcription 'cgl' (ocpkit_plugin_example.cgl:CGL, package
+        'ocpkit-plugin-example')"``, or the class and module for an object the
+        registry does not hold.
+    """
+    from . import registry
+
+    cls = obj if isinstance(obj, type) else type(obj)
+    for k in ([kind] if kind else list(registry.KINDS)):
+        for e in registry._cache.get(k, {}).values():  # only entries already loaded
+            if e.loaded and e.obj is not None and (e.obj is obj or e.obj is cls):
+                return f"{k[:-1]} {e.name!r} ({e.target}, package {e.package!r})"
+    name = getattr(obj, "name", None)
+    label = f" {name!r}" if isinstance(name, str) else ""
+    what = (kind[:-1] if kind else "plugin")
+    return f"{what}{label} ({cls.__module__}.{cls.__qualname__})"
+
+
+def is_builtin(obj: Any) -> bool:
+    """Whether ``obj`` (instance or class) is defined in ocpkit's own packages."""
+    cls = obj if isinstance(obj, type) else type(obj)
+    return (cls.__module__ + ".").startswith(BUILTIN_MODULES)
+
+
+def _need_method(obj: Any, method: str, kind: str, signature: str) -> None:
+    if not callable(getattr(obj, method, None)):
+        raise PluginError(
+            f"{origin(obj, kind)} has no method {method}(); a {kind[:-1]} must provide "
+            f"{signature} (see docs/plugins.md)"
+        )
+
+
+def _call(obj: Any, kind: str, method: str, fn: Callable, *args: Any, **kwargs: Any) -> Any:
+    """Call a plugin hook; a non-ocpkit exception from plugin code becomes a PluginError."""
+    try:
+        return fn(*args, **kwargs)
+    except (OcpError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        if is_builtin(obj):
+            raise
+        raise PluginError(
+            f"{origin(obj, kind)} raised {type(exc).__name__} in {method}(): {exc}"
+        ) from exc
+
+
+def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
+    """Create a plugin instance ``cls(**settings, **options)``.
+
+    A ``TypeError`` from a plugin's constructor (it does not take the
+    arguments the front end passes) becomes a :class:`ocp.PluginError`.
+    """
+    try:
+        return cls(**settings, **options)
+    except TypeError as exc:
+        if is_builtin(cls):
+            raise
+        args = ", ".join(f"{k}={v!r}" for k, v in {**settings, **options}.items()) or "no arguments"
+        raise PluginError(
+            f"{origin(cls, kind)} cannot be created with {args}: {exc}; "
+            + {"transcriptions": "a transcription's __init__ takes nodes, intervals, mesh and its options",
+               "solvers": "a backend's __init__ takes its options as keyword arguments",
+               }.get(kind, "its __init__ must work without arguments")
+        ) from exc
+
+
+# --------------------------------------------------------------------------------------
+# transcriptions
+# --------------------------------------------------------------------------------------
+def check_scheme(scheme: Any, n: int, who: str) -> None:
+    """Check that a :class:`transcriptions.base.Scheme` is well-formed.
+
+    Parameters
+    ----------
+    scheme : Scheme
+        What ``Transcription.scheme(n)`` returned.
+    n : int
+        The number of nodes it was asked for.
+    who : str
+        The plugin's name for the message (see :func:`origin`).
+
+    Raises
+    ------
+    PluginError
+        When a field is missing, has a wrong shape or wrong values: points not
+        strictly increasing from -1 to +1, ``A`` not ``(n_d, n_p)``, ``B`` not
+        ``(n_d, n_c)``, weights not ``(n_c,)`` or not summing to 2, non-finite
+        entries, or ``A[:, 1:]`` not square and invertible (then the defects
+        do not determine the states after the interval's first point).
+    """
+    where = f"{who}: scheme({n})"
+    fields = ("points", "control", "A", "B", "weights", "state_interp")
+    missing = [f for f in fields if not hasattr(scheme, f)]
+    if missing:
+        raise PluginError(
+            f"{where} returned {type(scheme).__name__}, not a transcriptions.base.Scheme "
+            f"(missing {', '.join(missing)})"
+        )
+    pts = np.asarray(scheme.points, float)
+    ctrl = np.asarray(scheme.control)
+    A = np.asarray(scheme.A, float)
+    B = np.asarray(scheme.B, float)
+    w = np.asarray(scheme.weights, float)
+    interp = np.asarray(scheme.state_interp)
+    problems: list[str] = []
+    if pts.ndim != 1 or pts.size < 2:
+        raise PluginError(f"{where}: points must be a 1-D array of at least 2 local times, got shape {pts.shape}")
+    n_p = pts.size
+    if pts[0] != -1.0 or pts[-1] != 1.0:
+        problems.append(f"points must start at -1 and end at +1 (got {pts[0]:g} ... {pts[-1]:g})")
+    if not np.all(np.diff(pts) > 0):
+        problems.append("points must be strictly increasing")
+    if ctrl.shape != (n_p,) or ctrl.dtype != bool:
+        problems.append(f"control must be a bool array of shape ({n_p},) (one flag per point), got "
+                        f"{ctrl.dtype} {ctrl.shape}")
+        n_c = None
+    else:
+        n_c = int(ctrl.sum())
+        if n_c == 0:
+            problems.append("control marks no collocation point")
+    if interp.shape != (n_p,) or interp.dtype != bool:
+        problems.append(f"state_interp must be a bool array of shape ({n_p},), got {interp.dtype} {interp.shape}")
+    if A.ndim != 2 or A.shape[1] != n_p:
+        problems.append(f"A must have shape (n_defects, {n_p}) (one column per point), got {A.shape}")
+    n_d = A.shape[0] if A.ndim == 2 else None
+    if n_c is not None and n_d is not None and B.shape != (n_d, n_c):
+        problems.append(f"B must have shape ({n_d}, {n_c}) (one row per defect, one column per "
+                        f"collocation point), got {B.shape}")
+    if n_c is not None and w.shape != (n_c,):
+        problems.append(f"weights must have shape ({n_c},) (one per collocation point), got {w.shape}")
+    elif n_c is not None and abs(float(w.sum()) - 2.0) > 1e-8:
+        problems.append(f"weights must sum to 2 (the length of [-1, 1]), they sum to {w.sum():.12g}")
+    for label, arr in (("points", pts), ("A", A), ("B", B), ("weights", w)):
+        if arr.size and not np.all(np.isfinite(arr)):
+            problems.append(f"{label} has non-finite entries")
+    if not problems and n_d is not None:
+        sub = A[:, 1:]
+        if sub.shape[0] != sub.shape[1]:
+            problems.append(
+                f"the scheme has {n_d} defects for {n_p - 1} points after the first; A[:, 1:] must be "
+                "square (each point after the first gets its state from one defect)"
+            )
+        elif np.linalg.cond(sub) > 1e14:
+            problems.append("A[:, 1:] is singular: the defects do not determine the states")
+    if problems:
+        raise PluginError(f"{where} is malformed: " + "; ".join(problems))
+
+
+def check_transcription(tr: Any) -> None:
+    """Check a transcription instance before it is used.
+
+    A transcription must provide ``transcribe(model, guess) -> TranscribedProblem``
+    and ``describe() -> dict`` and a string ``name``.  A subclass of
+    :class:`transcriptions.base.Transcription` provides those and its
+    ``scheme(n)`` is called here for every interval degree and checked with
+    :func:`check_scheme`.
+
+    Raises
+    ------
+    PluginError
+    """
+    kind = "transcriptions"
+    _need_method(tr, "transcribe", kind, "transcribe(model, guess) -> TranscribedProblem "
+                 "(subclass transcriptions.base.Transcription and implement scheme(n))")
+    _need_method(tr, "describe", kind, "describe() -> dict")
+    if not isinstance(getattr(tr, "name", None), str):
+        raise PluginError(f"{origin(tr, kind)} has no string attribute 'name'")
+    from transcriptions.base import Transcription
+
+    if isinstance(tr, Transcription):
+        if type(tr).scheme is Transcription.scheme:
+            raise PluginError(
+                f"{origin(tr, kind)} does not implement scheme(n); a Transcription subclass must "
+                "return a transcriptions.base.Scheme for an interval with n nodes"
+            )
+        who = origin(tr, kind)
+        for n in sorted(set(int(d) for d in tr.degrees)):
+            try:
+                sc = tr.scheme(n)
+            except OcpError:
+                raise
+            except Exception as exc:  # Scheme's own asserts included
+                raise PluginError(f"{who}: scheme({n}) raised {type(exc).__name__}: {exc}") from exc
+            check_scheme(sc, n, who)
+
+
+def transcribe(tr: Any, model: Any, guess: dict | None = None) -> Any:
+    """``tr.transcribe(model, guess)``, with its result checked.
+
+    Returns
+    -------
+    TranscribedProblem
+        An object with an ``nlp`` attribute (:class:`ocp.nlp.NLP`) and a
+        ``solution(result, wall_time=...)`` method.
+    """
+    from .nlp import NLP
+
+    tp = _call(tr, "transcriptions", "transcribe", tr.transcribe, model, guess)
+    nlp = getattr(tp, "nlp", None)
+    if not isinstance(nlp, NLP):
+        raise PluginError(
+            f"{origin(tr, 'transcriptions')}: transcribe() must return an object with an 'nlp' "
+            f"attribute of type ocp.NLP (e.g. transcriptions.base.TranscribedProblem), got "
+            f"{type(tp).__name__} with nlp={type(nlp).__name__}"
+        )
+    if not callable(getattr(tp, "solution", None)):
+        raise PluginError(
+            f"{origin(tr, 'transcriptions')}: transcribe() returned {type(tp).__name__} without a "
+            "solution(result, wall_time=...) method"
+        )
+    n, m = nlp.n, nlp.m
+    for label, arr, size in (("lbx", nlp.lbx, n), ("ubx", nlp.ubx, n), ("x0", nlp.x0, n),
+                             ("x_scale", nlp.x_scale, n), ("lbg", nlp.lbg, m), ("ubg", nlp.ubg, m),
+                             ("g_scale", nlp.g_scale, m)):
+        if np.shape(arr) != (size,):
+            raise PluginError(
+                f"{origin(tr, 'transcriptions')}: the NLP's {label} has shape {np.shape(arr)}, "
+                f"expected ({size},)"
+            )
+    return tp
+
+
+# --------------------------------------------------------------------------------------
+# backends
+# --------------------------------------------------------------------------------------
+def check_backend(backend: Any) -> None:
+    """Check a backend instance: ``solve(nlp, progress)``, ``describe()``, a name, options.
+
+    Raises
+    ------
+    PluginError
+    """
+    kind = "solvers"
+    _need_method(backend, "solve", kind, "solve(nlp, progress=None) -> NLPResult "
+                 "(subclass solvers.base.Backend)")
+    _need_method(backend, "describe", kind, "describe() -> dict")
+    if not isinstance(getattr(backend, "name", None), str):
+        raise PluginError(f"{origin(backend, kind)} has no string attribute 'name'")
+    if not isinstance(getattr(backend, "options", None), dict):
+        raise PluginError(f"{origin(backend, kind)} has no dict attribute 'options' "
+                          "(call Backend.__init__ from your __init__)")
+
+
+def check_result(result: Any, nlp: Any, who: str) -> None:
+    """Check what a backend returned against the NLP it was given.
+
+    Raises
+    ------
+    PluginError
+        Not an :class:`ocp.NLPResult`; ``status`` not one of
+        :data:`ocp.STATUSES`; ``x``/``g``/``lam_g``/``lam_x`` of a wrong
+        shape; ``f`` not a number.
+    """
+    from .nlp import STATUSES, NLPResult
+
+    if not isinstance(result, NLPResult):
+        raise PluginError(
+            f"{who}: solve() must return an ocp.NLPResult, got {type(result).__name__}"
+        )
+    if result.status not in STATUSES:
+        raise PluginError(
+            f"{who}: solve() returned status {result.status!r}, which is not one of "
+            f"{', '.join(STATUSES)}; map the native status onto these (keep the native one in "
+            "native_status)"
+        )
+    n, m = nlp.n, nlp.m
+    shapes = [("x", result.x, n, False), ("g", result.g, m, True),
+              ("lam_g", result.lam_g, m, True), ("lam_x", result.lam_x, n, True)]
+    for label, arr, size, optional in shapes:
+        if arr is None and optional:
+            continue
+        if np.shape(np.asarray(arr).reshape(-1) if arr is not None else None) != (size,):
+            raise PluginError(
+                f"{who}: NLPResult.{label} has {np.size(arr) if arr is not None else 'no'} entries, "
+                f"the NLP has {size} {'variables' if size == n else 'constraints'}"
+            )
+    try:
+        float(result.f)
+    except (TypeError, ValueError):
+        raise PluginError(f"{who}: NLPResult.f must be a number, got {result.f!r}") from None
+
+
+def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any:
+    """``backend.solve(nlp, progress=progress)``, with its result checked (:func:`check_result`).
+
+    A backend must not raise for a solver failure (it returns a status); an
+    exception other than an :class:`ocp.OcpError` from a plugin backend
+    becomes a :class:`ocp.PluginError`.  An empty ``result.backend`` is set
+    to the backend's name.
+    """
+    result = _call(backend, "solvers", "solve", backend.solve, nlp, progress=progress)
+    check_result(result, nlp, origin(backend, "solvers"))
+    result.x = np.asarray(result.x, float).reshape(-1)
+    if result.g is not None:
+        result.g = np.asarray(result.g, float).reshape(-1)
+    if not result.backend:
+        result.backend = backend.name
+    return result
+
+
+# --------------------------------------------------------------------------------------
+# transforms (duck-typed)
+# --------------------------------------------------------------------------------------
+def check_transform(t: Any) -> None:
+    """Check that ``t`` provides ``apply(problem)`` and ``invert(solution, data)``.
+
+    Raises
+    ------
+    PluginError
+    """
+    _need_method(t, "apply", "transforms", "apply(problem) -> (problem, inverse_data)")
+    _need_method(t, "invert", "transforms", "invert(solution, inverse_data) -> solution")
+    acc = getattr(t, "accepts", None)
+    if acc is not None and not callable(acc):
+        raise PluginError(f"{origin(t, 'transforms')}: accepts must be a method accepts(problem) -> bool")
+
+
+def apply_transform(t: Any, problem: Any) -> tuple[Any, Any]:
+    """``t.accepts(problem)`` (if present) then ``t.apply(problem)``, checked.
+
+    Returns
+    -------
+    (OptimalControlProblem, object)
+        The transformed problem and the data :meth:`invert` needs.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        The transform does not accept the problem.
+    PluginError
+        ``accepts`` does not return a bool, ``apply`` does not return a pair
+        ``(OptimalControlProblem, inverse_data)``.
+    """
+    from .problem import OptimalControlProblem
+
+    who = origin(t, "transforms")
+    if callable(getattr(t, "accepts", None)):
+        ok = _call(t, "transforms", "accepts", t.accepts, problem)
+        if not isinstance(ok, (bool, np.bool_)):
+            raise PluginError(f"{who}: accepts() must return True or False, got {type(ok).__name__}")
+        if not ok:
+            raise ProblemDefinitionError(
+                f"{who} does not accept problem {getattr(problem, 'name', problem)!r}"
+            )
+    out = _call(t, "transforms", "apply", t.apply, problem)
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise PluginError(
+            f"{who}: apply() must return a pair (problem, inverse_data), got "
+            f"{type(out).__name__}{'' if not isinstance(out, tuple) else f' of length {len(out)}'}"
+        )
+    if not isinstance(out[0], OptimalControlProblem):
+        raise PluginError(
+            f"{who}: apply() must return an ocp.OptimalControlProblem as its first element, got "
+            f"{type(out[0]).__name__}"
+        )
+    return out
+
+
+def invert_transform(t: Any, solution: Any, data: Any) -> Any:
+    """``t.invert(solution, data)``, checked to return an :class:`ocp.Solution`."""
+    from .solution import Solution
+
+    out = _call(t, "transforms", "invert", t.invert, solution, data)
+    if not isinstance(out, Solution):
+        raise PluginError(
+            f"{origin(t, 'transforms')}: invert() must return an ocp.Solution, got {type(out).__name__}"
+        )
+    return out
+
+
+def check_problem(problem: Any) -> None:
+    """Check that a problem plugin is an :class:`ocp.OptimalControlProblem` with dynamics.
+
+    The problem's own content (shapes, bounds, values) is validated by
+    :func:`ocp.compile_problem`, which names the problem and the quantity.
+
+    Raises
+    ------
+    PluginError
+    """
+    from .problem import OptimalControlProblem
+
+    cls = problem if isinstance(problem, type) else type(problem)
+    if not (isinstance(cls, type) and issubclass(cls, OptimalControlProblem)):
+        raise PluginError(f"{origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass")
+    if cls.dynamics is OptimalControlProblem.dynamics:
+        raise PluginError(f"{origin(problem, 'problems')} does not define dynamics(self, x, u, t, p)")
+
