@@ -14,6 +14,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from typing import Any, Sequence
 
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
@@ -140,6 +141,9 @@ def cmd_solve(args) -> int:
         table = Table(title=f"{problem.name}: {sol.transcription} / {sol.solver}", show_header=False)
         for k in JSON_KEYS[3:]:
             table.add_row(k, _fmt(data[k]))
+        notes = getattr(args, "plugin_warnings", [])
+        if notes:
+            table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
         if sol.success:
             v = sol.verify()
             if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
@@ -161,6 +165,8 @@ def cmd_list(args) -> int:
     from . import registry
 
     rows = registry.listing()
+    for note in getattr(args, "plugin_warnings", []):
+        sys.stderr.write(f"ocp: warning: {note}\n")
     if getattr(args, "json", False):
         _write_json({"entries": rows}, "-")
         return 0
@@ -175,6 +181,18 @@ def cmd_list(args) -> int:
     return 0
 
 
+def _plugin_warning_catcher(sink: list[str], show):
+    from .errors import PluginWarning
+
+    def catch(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, PluginWarning):
+            sink.append(str(message))
+        else:
+            show(message, category, filename, lineno, file, line)
+
+    return catch
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from .errors import OcpError
 
@@ -184,9 +202,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        if args.command == "solve":
-            return cmd_solve(args)
-        return cmd_list(args)
+        with warnings.catch_warnings():
+            # A broken or refused plugin is reported by `ocp list` (and by the error when it is
+            # the one asked for), not as multi-line Python warnings on every command.
+            args.plugin_warnings = []
+            warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
+            if args.command == "solve":
+                return cmd_solve(args)
+            return cmd_list(args)
     except OcpError as exc:
         sys.stderr.write(f"ocp: error: {exc}\n")
         return 2

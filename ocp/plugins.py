@@ -8,6 +8,8 @@ plugin through the helpers of this module, which check what goes in and what
 comes out and turn a plugin author's mistake (a missing method, a wrong return
 type or shape, a status outside :data:`ocp.nlp.STATUSES`) into an
 :class:`ocp.PluginError` that names the plugin, its package and what is wrong.
+An exception raised inside a plugin's own code propagates unchanged, with a
+note naming the plugin and the hook.
 
 The order in which the front end calls a plugin (see ``docs/plugins.md``)::
 
@@ -87,17 +89,18 @@ def _need_method(obj: Any, method: str, kind: str, signature: str) -> None:
 
 
 def _call(obj: Any, kind: str, method: str, fn: Callable, *args: Any, **kwargs: Any) -> Any:
-    """Call a plugin hook; a non-ocpkit exception from plugin code becomes a PluginError."""
+    """Call a plugin hook.
+
+    An exception from a plugin's own code propagates unchanged (its type is
+    the plugin's business) with a note naming the plugin and the hook, which
+    the traceback shows.
+    """
     try:
         return fn(*args, **kwargs)
-    except (OcpError, KeyboardInterrupt):
-        raise
     except Exception as exc:
-        if is_builtin(obj):
-            raise
-        raise PluginError(
-            f"{origin(obj, kind)} raised {type(exc).__name__} in {method}(): {exc}"
-        ) from exc
+        if not is_builtin(obj) and not isinstance(exc, OcpError):
+            exc.add_note(f"raised in {method}() of {origin(obj, kind)}")
+        raise
 
 
 def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
@@ -340,9 +343,8 @@ def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any
     """``backend.solve(nlp, progress=progress)``, with its result checked (:func:`check_result`).
 
     A backend must not raise for a solver failure (it returns a status); an
-    exception other than an :class:`ocp.OcpError` from a plugin backend
-    becomes a :class:`ocp.PluginError`.  An empty ``result.backend`` is set
-    to the backend's name.
+    exception that escapes a plugin backend propagates with a note naming the
+    plugin.  An empty ``result.backend`` is set to the backend's name.
     """
     result = _call(backend, "solvers", "solve", backend.solve, nlp, progress=progress)
     check_result(result, nlp, origin(backend, "solvers"))

@@ -1,0 +1,385 @@
+"""The plugin system with real installed packages.
+
+``make test`` installs ``examples/plugin-example`` (a Chebyshev-Gauss
+transcription, a SciPy trust-constr backend, a brachistochrone problem and an
+objective-scaling transform) and ``examples/plugin-broken`` (an entry point
+that fails to import, a name that clashes with the built-in ``lg``, and
+plugins that break the contract) into the environment.  These tests find them
+through ``importlib.metadata`` entry points, as ocpkit does; nothing is
+mocked.  When the packages are not installed the tests fail and say to run
+``make test``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import warnings
+from importlib import metadata
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import ocp
+from ocp import plugins, registry
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = "ocpkit-plugin-example"
+BROKEN = "ocpkit-plugin-broken"
+#: analytic optimum of the example's brachistochrone (cycloid), PSOPT's brac1 data
+TF_STAR = 0.8247591431566
+
+
+def _distribution(name: str) -> metadata.Distribution:
+    try:
+        return metadata.distribution(name)
+    except metadata.PackageNotFoundError:
+        pytest.fail(
+            f"the plugin package {name!r} is not installed in this environment ({sys.executable}); "
+            "run `make test` (it pip-installs examples/plugin-example and examples/plugin-broken)",
+            pytrace=False,
+        )
+
+
+@pytest.fixture(autouse=True)
+def installed():
+    """Every test here needs both packages installed (fails, never skips)."""
+    return _distribution(EXAMPLE), _distribution(BROKEN)
+
+
+@pytest.fixture
+def fresh_registry():
+    """Forget the registry cache, give the test the warnings of a new discovery, and leave a
+    cache behind (discovered quietly) so the broken example's warnings do not leak elsewhere."""
+    registry.refresh()
+    yield
+    registry.refresh()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for kind in registry.KINDS:
+            registry.entries(kind)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", "ocp.cli", *args], capture_output=True, text=True,
+                          env=env, cwd=ROOT, timeout=120)
+
+
+class EnergyDI(ocp.OptimalControlProblem):
+    """x'' = u, (0,0) -> (1,0) in 1 s, min int u^2/2: u = 6 - 12 t, J* = 6."""
+
+    name = "energy-double-integrator"
+    states = [ocp.Variable("x"), ocp.Variable("v")]
+    controls = [ocp.Variable("u")]
+    initial = {"x": 0.0, "v": 0.0}
+    final = {"x": 1.0, "v": 0.0}
+    tf = 1.0
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(x[1], u[0])
+
+    def running_cost(self, x, u, t, p):
+        return 0.5 * u[0] ** 2
+
+
+# --------------------------------------------------------------------------------------
+# discovery and `ocp list`
+# --------------------------------------------------------------------------------------
+def test_example_is_a_real_install_of_this_repository(installed):
+    dist, _ = installed
+    url = json.loads(dist.read_text("direct_url.json") or "{}").get("url", "")
+    assert url.rstrip("/").endswith("examples/plugin-example"), url
+    eps = {(ep.group, ep.name): ep.value for ep in dist.entry_points}
+    assert eps == {
+        ("ocpkit.transcriptions", "chebyshev"): "ocpkit_plugin_example.chebyshev:ChebyshevGauss",
+        ("ocpkit.solvers", "trust-constr"): "ocpkit_plugin_example.trust_constr:TrustConstr",
+        ("ocpkit.problems", "example-brachistochrone"): "ocpkit_plugin_example.brachistochrone:Brachistochrone",
+        ("ocpkit.transforms", "scale-objective"): "ocpkit_plugin_example.scale_objective:ScaleObjective",
+    }
+
+
+def test_registry_entries_come_from_the_entry_points(fresh_registry):
+    with pytest.warns(ocp.PluginWarning):
+        ents = {k: registry.entries(k) for k in registry.KINDS}
+    for kind, name in [("transcriptions", "chebyshev"), ("solvers", "trust-constr"),
+                       ("problems", "example-brachistochrone"), ("transforms", "scale-objective")]:
+        e = ents[kind][name]
+        assert (e.package, e.version, e.builtin) == (EXAMPLE, "0.1.0", False)
+        assert not e.loaded  # lazy: nothing imported before it is used
+    from ocpkit_plugin_example.chebyshev import ChebyshevGauss
+
+    assert registry.get("transcriptions", "chebyshev") is ChebyshevGauss
+    assert registry.entries("transcriptions")["chebyshev"].loaded
+
+
+def test_ocp_list_shows_package_and_load_state():
+    out = _cli("list", "--json")
+    assert out.returncode == 0, out.stderr
+    rows = {(r["kind"], r["name"], r["package"]): r for r in json.loads(out.stdout)["entries"]}
+    for kind, name in [("transcriptions", "chebyshev"), ("solvers", "trust-constr"),
+                       ("problems", "example-brachistochrone"), ("transforms", "scale-objective")]:
+        r = rows[(kind, name, EXAMPLE)]
+        assert r["loaded"] and not r["refused"] and r["error"] is None and r["version"] == "0.1.0"
+    for kind, name in [("transcriptions", "lg"), ("solvers", "ipopt"), ("problems", "quadrotor")]:
+        assert rows[(kind, name, "ocpkit")]["loaded"]
+    bad = rows[("solvers", "broken-import", BROKEN)]
+    assert not bad["loaded"] and bad["error"].startswith("RuntimeError: ocpkit_plugin_broken.raises is broken")
+    clash = rows[("transcriptions", "lg", BROKEN)]
+    assert clash["refused"] and not clash["loaded"]
+    assert "clashes with the built-in transcription 'lg'" in clash["error"]
+    assert "failed to load" in out.stderr and "is refused" in out.stderr  # the PluginWarnings
+
+    table = _cli("list")
+    assert table.returncode == 0, table.stderr
+    for text in ("chebyshev", "trust-constr", "example-brachistochrone", "scale-objective",
+                 f"{EXAMPLE} 0.1.0", "no: RuntimeError", "refused: the name clashes"):
+        assert text in table.stdout, text
+
+
+# --------------------------------------------------------------------------------------
+# solving with the plugins
+# --------------------------------------------------------------------------------------
+def test_plugin_transcription_and_backend_match_builtin_and_analytic():
+    builtin = ocp.solve("example-brachistochrone", transcription="lg", nodes=16, solver="ipopt")
+    cheb_ipopt = ocp.solve("example-brachistochrone", transcription="chebyshev", nodes=16, solver="ipopt")
+    plugin = ocp.solve("example-brachistochrone", transcription="chebyshev", nodes=16,
+                       solver="trust-constr")
+    for sol in (builtin, cheb_ipopt, plugin):
+        assert sol.status == "optimal", (sol.transcription, sol.solver, sol.message)
+    assert (plugin.transcription, plugin.solver) == ("chebyshev", "trust-constr")
+    assert abs(builtin.objective - TF_STAR) < 1e-9
+    # the plugin transcription converges to the analytic optimum (measured: 3.0e-7 at 16 nodes)
+    assert abs(cheb_ipopt.objective - TF_STAR) / TF_STAR < 1e-6
+    # same NLP, two backends: the plugin backend finds IPOPT's optimum
+    assert abs(plugin.objective - cheb_ipopt.objective) / cheb_ipopt.objective < 1e-6
+    assert abs(plugin.objective - builtin.objective) / builtin.objective < 1e-6
+    assert plugin.verify()["terminal_error"] < 1e-8
+    assert plugin.verify()["propagation_error"] < 1e-4
+
+
+def test_plugin_backend_on_builtin_transcription_and_multipliers():
+    sol = ocp.solve(EnergyDI(), transcription="lg", nodes=6, solver="trust-constr")
+    assert sol.status == "optimal"
+    assert abs(sol.objective - 6.0) < 1e-6
+    t = sol.t_controls
+    np.testing.assert_allclose(sol.controls["u"][sol.colloc_index], 6 - 12 * t, atol=1e-4)
+    # multipliers in ocpkit's convention (L = f + lam_g^T g + lam_x^T x): the same as IPOPT's
+    from ocpkit_plugin_example.trust_constr import TrustConstr
+    from solvers.ipopt import Ipopt
+    from transcriptions.lg import LG
+
+    nlp = LG(nodes=6).transcribe(ocp.compile_problem(EnergyDI())).nlp
+    mine, ref = TrustConstr(tol=1e-10).solve(nlp), Ipopt(tol=1e-12).solve(nlp)
+    assert mine.status == ref.status == "optimal"
+    scale = np.abs(ref.lam_g).max()
+    assert scale > 0.1
+    np.testing.assert_allclose(mine.lam_g, ref.lam_g, atol=1e-5 * scale)
+    np.testing.assert_allclose(mine.lam_x, ref.lam_x, atol=1e-5 * scale)
+
+
+def test_plugin_transcription_accepts_name_class_and_instance():
+    from ocpkit_plugin_example.chebyshev import ChebyshevGauss
+
+    by_name = ocp.solve(EnergyDI(), transcription="chebyshev", nodes=3)
+    by_class = ocp.solve(EnergyDI(), transcription=ChebyshevGauss, nodes=3)
+    by_instance = ocp.solve(EnergyDI(), transcription=ChebyshevGauss(nodes=3))
+    by_path = ocp.solve(EnergyDI(), transcription="ocpkit_plugin_example.chebyshev:ChebyshevGauss", nodes=3)
+    for sol in (by_name, by_class, by_instance, by_path):
+        assert sol.status == "optimal" and sol.transcription == "chebyshev"
+        assert abs(sol.objective - 6.0) < 1e-9  # polynomial solution: exact
+
+
+def test_plugin_transform_by_name_is_undone():
+    plain = ocp.solve(EnergyDI(), nodes=5)
+    scaled = ocp.solve(EnergyDI(), nodes=5, transforms=["scale-objective"])
+    assert abs(plain.objective - 6.0) < 1e-9 and abs(scaled.objective - 6.0) < 1e-9
+    assert scaled.transforms == [{"name": "scale-objective", "factor": 10.0}]
+    from ocpkit_plugin_example.scale_objective import ScaleObjective
+
+    problem = EnergyDI()
+    scaled2 = ocp.solve(problem, nodes=5, transforms=[ScaleObjective(1e3)])
+    assert abs(scaled2.objective - 6.0) < 1e-9
+    assert problem.running_cost(ca.DM([0, 0]), ca.DM([2.0]), 0, ca.DM()) == 2.0  # user's problem untouched
+
+
+def test_cli_solves_with_plugin_names():
+    out = _cli("solve", "example-brachistochrone", "--transcription", "chebyshev", "--nodes", "12",
+               "--solver", "trust-constr", "--transform", "scale-objective", "--json", "-")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert (data["transcription"], data["solver"], data["status"]) == ("chebyshev", "trust-constr", "optimal")
+    assert abs(data["objective"] - TF_STAR) / TF_STAR < 1e-5
+
+
+# --------------------------------------------------------------------------------------
+# the broken package
+# --------------------------------------------------------------------------------------
+def test_plugin_failing_on_import_warns_and_the_rest_keeps_working(fresh_registry):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the clash warning is tested below
+        for kind in registry.KINDS:
+            registry.entries(kind)
+    with pytest.warns(ocp.PluginWarning, match=r"plugin 'broken-import' \(solvers, from package "
+                      r"'ocpkit-plugin-broken'.*failed to load.*RuntimeError"):
+        names = registry.available("solvers")
+    assert "broken-import" not in names and {"ipopt", "trust-constr"} <= set(names)
+    with pytest.raises(ocp.PluginError, match=r"solver 'broken-import'.*package 'ocpkit-plugin-broken'.*"
+                       r"failed to load: RuntimeError.*pip uninstall ocpkit-plugin-broken"):
+        ocp.solve(EnergyDI(), nodes=4, solver="broken-import")
+    sol = ocp.solve(EnergyDI(), nodes=4, solver="ipopt")  # other solves are not affected
+    assert sol.status == "optimal" and abs(sol.objective - 6.0) < 1e-9
+
+
+def test_clashing_name_is_refused_and_the_builtin_stays(fresh_registry):
+    with pytest.warns(ocp.PluginWarning, match=r"plugin 'lg' \(ocpkit_plugin_broken.clash:NotLG\) from "
+                      r"package 'ocpkit-plugin-broken' is refused: the name clashes with the built-in "
+                      r"transcription 'lg'"):
+        ents = registry.entries("transcriptions")
+    from transcriptions.lg import LG
+
+    assert ents["lg"].builtin and registry.get("transcriptions", "lg") is LG
+    sol = ocp.solve(EnergyDI(), transcription="lg", nodes=4)
+    assert sol.status == "optimal" and abs(sol.objective - 6.0) < 1e-9
+    with pytest.raises(ocp.PluginError, match="clashes with the built-in transcription 'lg'"):
+        registry.register("transcriptions", "lg", LG, package="my-notebook")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"transcription": "bad-scheme"},
+     r"transcription 'bad-scheme' \(ocpkit_plugin_broken.malformed:BadScheme, package "
+     r"'ocpkit-plugin-broken'\): scheme\(4\) is malformed: B must have shape \(5, 4\)"),
+    ({"solver": "bad-result"},
+     r"solver 'bad-result' .*package 'ocpkit-plugin-broken'\): solve\(\) must return an ocp.NLPResult, got dict"),
+    ({"solver": "bad-status"},
+     r"solver 'bad-status' .*returned status 'converged', which is not one of optimal, acceptable"),
+    ({"transforms": ["bad-apply"]},
+     r"transform 'bad-apply' .*apply\(\) must return a pair \(problem, inverse_data\), got EnergyDI"),
+], ids=["scheme-shape", "not-nlpresult", "bad-status", "transform-return"])
+def test_contract_violations_name_the_plugin(kwargs, message):
+    with pytest.raises(ocp.PluginError, match=message):
+        ocp.solve(EnergyDI(), nodes=4, **kwargs)
+
+
+def test_problem_plugin_that_is_not_a_problem():
+    with pytest.raises(ocp.PluginError, match=r"problem 'not-a-problem' \(ocpkit_plugin_broken.malformed:"
+                       r"NotAProblem, package 'ocpkit-plugin-broken'\) is not an ocp.OptimalControlProblem"):
+        ocp.solve("not-a-problem")
+    out = _cli("solve", "not-a-problem")
+    assert out.returncode == 2 and out.stderr.startswith("ocp: error: problem 'not-a-problem'")
+
+
+# --------------------------------------------------------------------------------------
+# contract checks on runtime objects (no package needed, but same code path)
+# --------------------------------------------------------------------------------------
+class NoSolve:
+    name = "no-solve"
+    options: dict = {}
+
+    def describe(self):
+        return {}
+
+
+def test_missing_methods_and_wrong_shapes():
+    with pytest.raises(ocp.UnknownNameError, match="solver must be a name, a Backend class or instance"):
+        ocp.solve(EnergyDI(), nodes=4, solver=NoSolve())
+
+    from solvers.ipopt import Ipopt
+
+    class ShortX(Ipopt):
+        name = "short-x"
+
+        def solve(self, nlp, progress=None):
+            r = super().solve(nlp, progress)
+            r.x = r.x[:-1]
+            return r
+
+    with pytest.raises(ocp.PluginError, match=r"solver 'short-x' \(.*ShortX\): NLPResult.x has (\d+) entries, "
+                       r"the NLP has \d+ variables"):
+        ocp.solve(EnergyDI(), nodes=4, solver=ShortX())
+
+    from transcriptions.base import Transcription
+
+    class NoScheme(Transcription):
+        name = "no-scheme"
+
+    with pytest.raises(ocp.PluginError, match=r"transcription 'no-scheme' .* does not implement scheme\(n\)"):
+        ocp.solve(EnergyDI(), nodes=4, transcription=NoScheme)
+
+    class Positional:
+        name = "positional"
+
+        def __init__(self, a, b):
+            pass
+
+    with pytest.raises(ocp.PluginError, match=r"cannot be created with nodes=4: .*a transcription's __init__ "
+                       r"takes nodes, intervals, mesh"):
+        ocp.solve(EnergyDI(), nodes=4, transcription=Positional)
+
+    class Raising:
+        name = "raising-transform"
+
+        def apply(self, problem):
+            raise KeyError("oops")
+
+        def invert(self, solution, data):
+            return solution
+
+    with pytest.raises(KeyError, match="oops") as info:  # the plugin's own exception, annotated
+        ocp.solve(EnergyDI(), nodes=4, transforms=[Raising()])
+    assert any("raised in apply() of transform 'raising-transform'" in n for n in info.value.__notes__)
+
+    class NoInvert:
+        def apply(self, problem):
+            return problem, None
+
+    with pytest.raises(ocp.PluginError, match=r"has no method invert\(\); a transform must provide "
+                       r"invert\(solution, inverse_data\) -> solution"):
+        ocp.solve(EnergyDI(), nodes=4, transforms=[NoInvert()])
+
+
+def test_check_scheme_accepts_the_real_schemes_and_rejects_singular_defects():
+    from ocpkit_plugin_example.chebyshev import chebyshev_scheme
+    from transcriptions.base import Scheme
+    from transcriptions.lg import lg_scheme
+
+    for n in (1, 2, 5, 30):
+        plugins.check_scheme(lg_scheme(n), n, "lg")
+        plugins.check_scheme(chebyshev_scheme(n), n, "chebyshev")
+    good = lg_scheme(3)
+    # collocating at every point (one defect too many) is refused with the reason
+    over = Scheme(good.points, good.control, np.vstack([good.A, good.A[:1]]),
+                  np.vstack([good.B, good.B[:1]]), good.weights, good.state_interp)
+    with pytest.raises(ocp.PluginError, match=r"5 defects for 4 points after the first; A\[:, 1:\] must be square"):
+        plugins.check_scheme(over, 3, "over")
+    w = good.weights * 1.5
+    bad = Scheme(good.points, good.control, good.A, good.B, w, good.state_interp)
+    with pytest.raises(ocp.PluginError, match="weights must sum to 2"):
+        plugins.check_scheme(bad, 3, "bad")
+
+
+def test_chebyshev_gauss_rule():
+    from ocpkit_plugin_example.chebyshev import chebyshev_gauss
+
+    for n in (1, 2, 7, 40):
+        x, w = chebyshev_gauss(n)
+        np.testing.assert_allclose(x, -np.cos((2 * np.arange(1, n + 1) - 1) * np.pi / (2 * n)), atol=1e-15)
+        assert np.all(w > 0) and abs(w.sum() - 2) < 1e-13
+        for k in range(n):  # Fejer's first rule: exact up to degree n - 1
+            exact = (1 - (-1) ** (k + 1)) / (k + 1)
+            assert abs(w @ x**k - exact) < 1e-13, (n, k)
+
+
+def test_brachistochrone_analytic_time():
+    from ocpkit_plugin_example.brachistochrone import analytic_final_time
+
+    assert abs(analytic_final_time(2.0, 2.0, 9.8) - TF_STAR) < 1e-12
+    # YAPSS/Betts variant: end point on the cycloid with phi = pi: x = k pi, y = 2k -> tf = pi sqrt(k/g)
+    k, g = 0.5, 9.81
+    assert abs(analytic_final_time(k * math.pi, 2 * k, g) - math.pi * math.sqrt(k / g)) < 1e-12
