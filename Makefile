@@ -27,7 +27,7 @@ test: $(STAMP)
 
 # The documentation site, warnings as errors (tests/test_docs.py runs the same build).
 docs: $(STAMP)
-	$(VENV)/bin/mkdocs build --strict --site-dir build/site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir build/site
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

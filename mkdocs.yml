@@ -34,7 +34,7 @@ plugins:
       default_handler: python
       handlers:
         python:
-          paths: [.]
+          paths: [., examples/plugin-example]
           options:
             docstring_style: numpy
             show_source: false

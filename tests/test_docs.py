@@ -79,6 +79,7 @@ def test_docs_build_strictly(tmp_path):
         _require(module)
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["NO_MKDOCS_2_WARNING"] = "1"  # Material's banner about its successor, not a build warning
     out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
                          cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
