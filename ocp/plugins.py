@@ -199,10 +199,21 @@ def check_scheme(scheme: Any, n: int, who: str) -> None:
                 f"the scheme has {n_d} defects for {n_p - 1} points after the first; A[:, 1:] must be "
                 "square (each point after the first gets its state from one defect)"
             )
-        elif np.linalg.cond(sub) > 1e14:
+        elif _singular(sub):
             problems.append("A[:, 1:] is singular: the defects do not determine the states")
     if problems:
         raise PluginError(f"{where} is malformed: " + "; ".join(problems))
+
+
+def _singular(M: np.ndarray) -> bool:
+    """Whether a square matrix is singular to working precision (cheap for large M)."""
+    if M.shape[0] <= 300:
+        return bool(np.linalg.cond(M) > 1e14)
+    try:
+        y = np.linalg.solve(M, np.ones(M.shape[0]))
+    except np.linalg.LinAlgError:
+        return True
+    return not bool(np.all(np.isfinite(y)))
 
 
 def check_transcription(tr: Any) -> None:
