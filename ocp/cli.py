@@ -175,7 +175,12 @@ def cmd_list(args) -> int:
         table.add_column(col)
     for row in rows:
         pkg = f"{row['package']} {row['version']}".strip()
-        state = "yes" if row["loaded"] else ("" if row["refused"] else "no: ") + str(row["error"])
+        if row["loaded"] and not row["error"]:
+            state = "yes"
+        elif row["loaded"] or row["refused"]:
+            state = str(row["error"])          # "unusable: ..." / "refused: ..."
+        else:
+            state = f"no: {row['error']}"
         table.add_row(row["kind"], row["name"], pkg, state, row["summary"])
     Console(width=160).print(table)
     return 0

@@ -437,6 +437,55 @@ def invert_transform(t: Any, solution: Any, data: Any) -> Any:
     return out
 
 
+#: What a registry entry of each kind must be: (predicate, description).
+_KIND_CONTRACT = {
+    "transcriptions": ("transcribe", "a transcription class or instance with transcribe(model, guess) "
+                       "(subclass transcriptions.base.Transcription)"),
+    "solvers": ("solve", "a backend class or instance with solve(nlp, progress) (subclass solvers.base.Backend)"),
+    "transforms": ("apply", "a transform class or instance with apply(problem) and invert(solution, data)"),
+}
+
+
+def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
+    """Check that a registry entry is the right kind of object, before it is used.
+
+    Transcriptions, solvers and transforms must be classes or instances with
+    the kind's main method; problems must be :class:`ocp.OptimalControlProblem`
+    subclasses (or instances).
+
+    Parameters
+    ----------
+    kind : str
+        Registry kind.
+    obj : object
+        What the entry point (or ``module:attribute``) gave.
+    label : str, optional
+        How to name it in the message (default: :func:`origin`).
+
+    Raises
+    ------
+    PluginError
+        Naming the entry, its package and what it is instead.
+    """
+    who = label or origin(obj, kind)
+    if kind == "problems":
+        cls = obj if isinstance(obj, type) else type(obj)
+        from .problem import OptimalControlProblem
+
+        if not issubclass(cls, OptimalControlProblem):
+            raise PluginError(f"{who} is not an ocp.OptimalControlProblem subclass; it is {_describe_type(obj)}")
+        return
+    method, what = _KIND_CONTRACT[kind]
+    if not callable(getattr(obj, method, None)):
+        raise PluginError(f"{who} is not {what}; it is {_describe_type(obj)}")
+
+
+def _describe_type(obj: Any) -> str:
+    if isinstance(obj, type):
+        return f"the class {obj.__module__}.{obj.__qualname__}"
+    return f"a {type(obj).__module__}.{type(obj).__qualname__} object"
+
+
 def check_problem(problem: Any) -> None:
     """Check that a problem plugin is an :class:`ocp.OptimalControlProblem` with dynamics.
 
@@ -451,7 +500,8 @@ def check_problem(problem: Any) -> None:
 
     cls = problem if isinstance(problem, type) else type(problem)
     if not (isinstance(cls, type) and issubclass(cls, OptimalControlProblem)):
-        raise PluginError(f"{origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass")
+        raise PluginError(f"{origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass; "
+                          f"it is {_describe_type(problem)}")
     if cls.dynamics is OptimalControlProblem.dynamics:
         raise PluginError(f"{origin(problem, 'problems')} does not define dynamics(self, x, u, t, p)")
 

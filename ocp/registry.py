@@ -65,7 +65,7 @@ class Entry:
             else:
                 self.obj = self._ep.load()  # type: ignore[attr-defined]
             self.error = None
-        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the registry
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a broken plugin must not break the registry
             self.error = f"{type(exc).__name__}: {exc}"
             self.obj = None
             if not self.builtin:
@@ -180,6 +180,9 @@ def get(kind: str, name: str) -> Any:
         raise PluginError(
             f"{singular} {name!r} ({e.target}, package {e.package!r}) failed to load: {e.error}{fix}"
         )
+    from .plugins import check_kind
+
+    check_kind(kind, obj)
     return obj
 
 
@@ -193,6 +196,9 @@ def _import_target(kind: str, target: str) -> Any:
         raise PluginError(
             f"cannot import {kind[:-1]} {target!r} (module:attribute): {type(exc).__name__}: {exc}"
         ) from exc
+    from .plugins import check_kind
+
+    check_kind(kind, obj, label=f"{kind[:-1]} {target!r}")
     return obj
 
 
@@ -215,9 +221,18 @@ def listing() -> list[dict[str, Any]]:
         ents = entries(kind)
         for e in sorted([*ents.values(), *_refused.get(kind, [])], key=lambda e: (e.name, e.refused)):
             obj = e.load()
+            error = e.error
+            if obj is not None:
+                from .errors import PluginError as _PE
+                from .plugins import check_kind
+
+                try:
+                    check_kind(kind, obj)
+                except _PE as exc:
+                    error = f"unusable: {exc}"
             rows.append({"kind": kind, "name": e.name, "package": e.package, "version": e.version,
                          "target": e.target, "builtin": e.builtin, "loaded": obj is not None,
-                         "refused": e.refused, "error": e.error, "summary": _summary(obj)})
+                         "refused": e.refused, "error": error, "summary": _summary(obj)})
     return rows
 
 

@@ -19,7 +19,6 @@ def resolve_problem(problem: Any, **settings: Any) -> OptimalControlProblem:
     """A problem instance from an instance, a class or a registry name (+ settings)."""
     if isinstance(problem, str):
         problem = registry.get("problems", problem)
-        plugins.check_problem(problem)
     if isinstance(problem, type):
         if not issubclass(problem, OptimalControlProblem):
             raise ProblemDefinitionError(

@@ -131,6 +131,10 @@ def test_ocp_list_shows_package_and_load_state():
         assert rows[(kind, name, "ocpkit")]["loaded"]
     bad = rows[("solvers", "broken-import", BROKEN)]
     assert not bad["loaded"] and bad["error"].startswith("RuntimeError: ocpkit_plugin_broken.raises is broken")
+    exits = rows[("solvers", "exits-on-import", BROKEN)]
+    assert not exits["loaded"] and exits["error"].startswith("SystemExit: ")
+    wrong = rows[("solvers", "wrong-kind", BROKEN)]
+    assert wrong["loaded"] and wrong["error"].startswith("unusable: solver 'wrong-kind'")
     clash = rows[("transcriptions", "lg", BROKEN)]
     assert clash["refused"] and not clash["loaded"]
     assert "clashes with the built-in transcription 'lg'" in clash["error"]
@@ -139,7 +143,8 @@ def test_ocp_list_shows_package_and_load_state():
     table = _cli("list")
     assert table.returncode == 0, table.stderr
     for text in ("chebyshev", "trust-constr", "example-brachistochrone", "scale-objective",
-                 f"{EXAMPLE} 0.1.0", "no: RuntimeError", "refused: the name clashes"):
+                 f"{EXAMPLE} 0.1.0", "no: RuntimeError", "no: SystemExit", "unusable: solver",
+                 "refused: the name clashes"):
         assert text in table.stdout, text
 
 
@@ -265,6 +270,30 @@ def test_clashing_name_is_refused_and_the_builtin_stays(fresh_registry):
 def test_contract_violations_name_the_plugin(kwargs, message):
     with pytest.raises(ocp.PluginError, match=message):
         ocp.solve(EnergyDI(), nodes=4, **kwargs)
+
+
+def test_plugin_that_exits_on_import_does_not_end_the_process(fresh_registry):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        registry.entries("transcriptions")
+    with pytest.raises(ocp.PluginError, match=r"solver 'exits-on-import' .* failed to load: SystemExit: "
+                       r"ocpkit_plugin_broken.exits calls sys.exit\(\) on import"):
+        with pytest.warns(ocp.PluginWarning, match="exits-on-import"):
+            ocp.solve(EnergyDI(), nodes=4, solver="exits-on-import")
+    assert ocp.solve(EnergyDI(), nodes=4).status == "optimal"
+
+
+def test_entry_of_the_wrong_kind_and_module_attribute_names():
+    with pytest.raises(ocp.PluginError, match=r"solver 'wrong-kind' \(ocpkit_plugin_broken.malformed:BadApply, "
+                       r"package 'ocpkit-plugin-broken'\) is not a backend class or instance with solve"):
+        ocp.solve(EnergyDI(), nodes=4, solver="wrong-kind")
+    with pytest.raises(ocp.PluginError, match=r"solver 'ocp.nlp:NLP' is not a backend .* it is the class ocp.nlp.NLP"):
+        ocp.solve(EnergyDI(), nodes=4, solver="ocp.nlp:NLP")
+    with pytest.raises(ocp.PluginError, match=r"cannot import solver 'no_such_module:X' \(module:attribute\): "
+                       r"ModuleNotFoundError"):
+        ocp.solve(EnergyDI(), nodes=4, solver="no_such_module:X")
+    sol = ocp.solve(EnergyDI(), nodes=4, solver="ocpkit_plugin_example.trust_constr:TrustConstr")
+    assert sol.solver == "trust-constr" and abs(sol.objective - 6.0) < 1e-6
 
 
 def test_problem_plugin_that_is_not_a_problem():
