@@ -57,9 +57,9 @@ def origin(obj: Any, kind: str | None = None) -> str:
     Returns
     -------
     str
-        E.g. ``"transcription 'cgl' (ocpkit_plugin_example.cgl:CGL, package
-        'ocpkit-plugin-example')"``, or the class and module for an object the
-        registry does not hold.
+        E.g. ``"transcription 'chebyshev' (ocpkit_plugin_example.chebyshev:ChebyshevGauss,
+        package 'ocpkit-plugin-example')"``, or the class and module for an
+        object the registry does not hold.
     """
     from . import registry
 
@@ -121,6 +121,39 @@ def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
                "solvers": "a backend's __init__ takes its options as keyword arguments",
                }.get(kind, "its __init__ must work without arguments")
         ) from exc
+
+
+def with_options(backend: Any, options: dict) -> Any:
+    """A shallow copy of a configured backend with ``options`` added.
+
+    Options the backend does not declare (``option_defaults``) give an
+    :class:`ocp.UnknownOptionWarning` listing the known ones, as
+    ``Backend.__init__`` does, unless the backend passes unknown options to
+    its native solver (``passthrough_options``).
+    """
+    import copy
+    import warnings
+
+    from .errors import UnknownOptionWarning
+
+    new = copy.copy(backend)
+    new.options = dict(backend.options)
+    native = getattr(backend, "native_options", None)
+    if isinstance(native, dict):
+        new.native_options = dict(native)
+    known = getattr(backend, "option_defaults", {}) or {}
+    for key, value in options.items():
+        if key in known:
+            new.options[key] = value
+        elif getattr(backend, "passthrough_options", False) and isinstance(native, dict):
+            new.native_options[key] = value
+        else:
+            warnings.warn(
+                f"solver {getattr(backend, 'name', type(backend).__name__)!r} has no option {key!r} "
+                f"(ignored); its options are: {', '.join(sorted(known)) or 'none'}",
+                UnknownOptionWarning, stacklevel=4,
+            )
+    return new
 
 
 # --------------------------------------------------------------------------------------

@@ -84,10 +84,9 @@ def resolve_solver(solver: Any, options: dict | None = None):
         return plugins.construct(solver, "solvers", {}, options)
     if not hasattr(solver, "solve"):
         raise UnknownNameError(f"solver must be a name, a Backend class or instance, got {solver!r}")
-    if options:
+    if options:  # on a copy: the caller's configured instance is left as it was
         plugins.check_backend(solver)
-        for k, v in options.items():
-            solver.options[k] = v
+        solver = plugins.with_options(solver, options)
     return solver
 
 

@@ -373,6 +373,18 @@ def test_missing_methods_and_wrong_shapes():
         ocp.solve(EnergyDI(), nodes=4, transforms=[NoInvert()])
 
 
+def test_options_on_a_configured_instance_leave_it_unchanged():
+    from ocpkit_plugin_example.trust_constr import TrustConstr
+
+    mine = TrustConstr(max_iter=500)
+    sol = ocp.solve(EnergyDI(), nodes=4, solver=mine, max_iter=2)
+    assert sol.status == "max_iterations" and sol.stats["iterations"] == 2
+    assert mine.options["max_iter"] == 500            # the caller's instance is untouched
+    with pytest.warns(ocp.UnknownOptionWarning, match=r"solver 'trust-constr' has no option 'maxiter' "
+                      r"\(ignored\); its options are: hessian, initial_tr_radius, max_iter, tol, xtol"):
+        ocp.solve(EnergyDI(), nodes=4, solver=mine, maxiter=2)
+
+
 def test_check_scheme_accepts_the_real_schemes_and_rejects_singular_defects():
     from ocpkit_plugin_example.chebyshev import chebyshev_scheme
     from transcriptions.base import Scheme
