@@ -52,6 +52,16 @@ def installed():
     return _distribution(EXAMPLE), _distribution(BROKEN)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def quiet_discovery():
+    """Discover once without the broken package's warnings; the tests that check them refresh."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for kind in registry.KINDS:
+            registry.entries(kind)
+            registry.available(kind)
+
+
 @pytest.fixture
 def fresh_registry():
     """Forget the registry cache, give the test the warnings of a new discovery, and leave a
@@ -63,6 +73,7 @@ def fresh_registry():
         warnings.simplefilter("ignore")
         for kind in registry.KINDS:
             registry.entries(kind)
+            registry.available(kind)
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -231,9 +242,13 @@ def test_plugin_failing_on_import_warns_and_the_rest_keeps_working(fresh_registr
         warnings.simplefilter("ignore")  # the clash warning is tested below
         for kind in registry.KINDS:
             registry.entries(kind)
-    with pytest.warns(ocp.PluginWarning, match=r"plugin 'broken-import' \(solvers, from package "
-                      r"'ocpkit-plugin-broken'.*failed to load.*RuntimeError"):
+    with pytest.warns(ocp.PluginWarning) as caught:
         names = registry.available("solvers")
+    messages = [str(w.message) for w in caught]
+    assert any(m.startswith("plugin 'broken-import' (solvers, from package 'ocpkit-plugin-broken', "
+                            "ocpkit_plugin_broken.raises:Backend) failed to load and is skipped: RuntimeError")
+               for m in messages), messages
+    assert any(m.startswith("plugin 'exits-on-import'") and "SystemExit" in m for m in messages), messages
     assert "broken-import" not in names and {"ipopt", "trust-constr"} <= set(names)
     with pytest.raises(ocp.PluginError, match=r"solver 'broken-import'.*package 'ocpkit-plugin-broken'.*"
                        r"failed to load: RuntimeError.*pip uninstall ocpkit-plugin-broken"):
@@ -383,6 +398,59 @@ def test_options_on_a_configured_instance_leave_it_unchanged():
     with pytest.warns(ocp.UnknownOptionWarning, match=r"solver 'trust-constr' has no option 'maxiter' "
                       r"\(ignored\); its options are: hessian, initial_tr_radius, max_iter, tol, xtol"):
         ocp.solve(EnergyDI(), nodes=4, solver=mine, maxiter=2)
+
+
+def test_duck_typed_transcription_and_transform_contracts():
+    from transcriptions.lg import LG
+
+    class Delegating:
+        """Not a Transcription subclass: only the methods the front end calls."""
+
+        name = "delegating"
+
+        def __init__(self, nodes=None, intervals=None, mesh=None):
+            self.inner = LG(nodes=nodes, intervals=intervals or 1)
+
+        def transcribe(self, model, guess=None):
+            return self.inner.transcribe(model, guess)
+
+        def describe(self):
+            return {"name": self.name}
+
+    sol = ocp.solve(EnergyDI(), transcription=Delegating, nodes=4)
+    assert sol.status == "optimal" and abs(sol.objective - 6.0) < 1e-9
+
+    class BareNLP(Delegating):
+        name = "bare-nlp"
+
+        def transcribe(self, model, guess=None):
+            return self.inner.transcribe(model, guess).nlp
+
+    with pytest.raises(ocp.PluginError, match=r"transcription 'bare-nlp' .*transcribe\(\) must return an object "
+                       r"with an 'nlp' attribute of type ocp.NLP .* got NLP with nlp=NoneType"):
+        ocp.solve(EnergyDI(), transcription=BareNLP, nodes=4)
+
+    class Picky:
+        name = "picky"
+
+        def __init__(self, answer):
+            self.answer = answer
+
+        def accepts(self, problem):
+            return self.answer
+
+        def apply(self, problem):
+            return problem, None
+
+        def invert(self, solution, data):
+            return solution
+
+    with pytest.raises(ocp.ProblemDefinitionError, match=r"transform 'picky' .* does not accept problem "
+                       r"'energy-double-integrator'"):
+        ocp.solve(EnergyDI(), nodes=4, transforms=[Picky(False)])
+    with pytest.raises(ocp.PluginError, match=r"accepts\(\) must return True or False, got str"):
+        ocp.solve(EnergyDI(), nodes=4, transforms=[Picky("yes")])
+    assert ocp.solve(EnergyDI(), nodes=4, transforms=[Picky(True)]).status == "optimal"
 
 
 def test_check_scheme_accepts_the_real_schemes_and_rejects_singular_defects():
