@@ -513,6 +513,15 @@ def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
         raise PluginError(f"{who} is not {what}; it is {_describe_type(obj)}")
 
 
+def is_usable(kind: str, obj: Any) -> bool:
+    """Whether :func:`check_kind` accepts ``obj`` (no exception)."""
+    try:
+        check_kind(kind, obj)
+    except PluginError:
+        return False
+    return True
+
+
 def _describe_type(obj: Any) -> str:
     if isinstance(obj, type):
         return f"the class {obj.__module__}.{obj.__qualname__}"

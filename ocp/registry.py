@@ -138,8 +138,10 @@ def refresh() -> None:
 
 
 def available(kind: str) -> list[str]:
-    """Names of every entry of ``kind`` that loads."""
-    return sorted(n for n, e in entries(kind).items() if e.load() is not None)
+    """Names of every entry of ``kind`` that loads and is of the right kind."""
+    from .plugins import is_usable
+
+    return sorted(n for n, e in entries(kind).items() if e.load() is not None and is_usable(kind, e.obj))
 
 
 def get(kind: str, name: str) -> Any:
@@ -203,15 +205,42 @@ def _import_target(kind: str, target: str) -> Any:
 
 
 def register(kind: str, name: str, target: Any, package: str = "<runtime>") -> None:
-    """Register an object at run time (tests, notebooks); refuses built-in names."""
+    """Register an object at run time (tests, notebooks); refuses built-in names.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    name : str
+        The registry name.
+    target : object
+        The class (or object) to register.
+    package : str
+        Shown as the entry's package by ``ocp list`` and in error messages.
+
+    Raises
+    ------
+    PluginError
+        ``name`` is a built-in name.
+    """
     ents = entries(kind)
     if name in ents and ents[name].builtin:
         raise PluginError(
             f"cannot register {name!r} from {package!r}: the name clashes with the built-in "
             f"{kind[:-1]} {name!r} ({ents[name].target}); choose another name"
         )
-    e = Entry(kind, name, repr(target), package, False, obj=target, loaded=True)
+    mod, qual = getattr(target, "__module__", None), getattr(target, "__qualname__", None)
+    where = f"{mod}:{qual}" if mod and qual else repr(target)
+    e = Entry(kind, name, where, package, False, obj=target, loaded=True)
     ents[name] = e
+
+
+def unregister(kind: str, name: str) -> None:
+    """Remove a plugin entry registered at run time or discovered (not a built-in)."""
+    ents = entries(kind)
+    if name in ents and ents[name].builtin:
+        raise PluginError(f"{name!r} is a built-in {kind[:-1]} and cannot be unregistered")
+    ents.pop(name, None)
 
 
 def listing() -> list[dict[str, Any]]:

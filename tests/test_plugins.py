@@ -144,8 +144,8 @@ def test_ocp_list_shows_package_and_load_state():
     assert not bad["loaded"] and bad["error"].startswith("RuntimeError: ocpkit_plugin_broken.raises is broken")
     exits = rows[("solvers", "exits-on-import", BROKEN)]
     assert not exits["loaded"] and exits["error"].startswith("SystemExit: ")
-    wrong = rows[("solvers", "wrong-kind", BROKEN)]
-    assert wrong["loaded"] and wrong["error"].startswith("unusable: solver 'wrong-kind'")
+    problem = rows[("problems", "broken-problem", BROKEN)]
+    assert not problem["loaded"] and problem["error"].startswith("RuntimeError: ")
     clash = rows[("transcriptions", "lg", BROKEN)]
     assert clash["refused"] and not clash["loaded"]
     assert "clashes with the built-in transcription 'lg'" in clash["error"]
@@ -154,8 +154,7 @@ def test_ocp_list_shows_package_and_load_state():
     table = _cli("list")
     assert table.returncode == 0, table.stderr
     for text in ("chebyshev", "trust-constr", "example-brachistochrone", "scale-objective",
-                 f"{EXAMPLE} 0.1.0", "no: RuntimeError", "no: SystemExit", "unusable: solver",
-                 "refused: the name clashes"):
+                 f"{EXAMPLE} 0.1.0", "no: RuntimeError", "no: SystemExit", "refused: the name clashes"):
         assert text in table.stdout, text
 
 
@@ -271,6 +270,25 @@ def test_clashing_name_is_refused_and_the_builtin_stays(fresh_registry):
         registry.register("transcriptions", "lg", LG, package="my-notebook")
 
 
+#: The malformed plugins of the broken package: they load but break the contract.  They are
+#: registered at run time (not as entry points), so that code looping over every available
+#: plugin (the benchmark suite) never meets them.
+MALFORMED = [("transcriptions", "bad-scheme", "BadScheme"), ("solvers", "bad-result", "DictBackend"),
+             ("solvers", "bad-status", "BadStatus"), ("transforms", "bad-apply", "BadApply"),
+             ("problems", "not-a-problem", "NotAProblem"), ("solvers", "wrong-kind", "BadApply")]
+
+
+@pytest.fixture
+def malformed():
+    import ocpkit_plugin_broken.malformed as mod
+
+    for kind, name, attr in MALFORMED:
+        registry.register(kind, name, getattr(mod, attr), package=BROKEN)
+    yield
+    for kind, name, _ in MALFORMED:
+        registry.unregister(kind, name)
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"transcription": "bad-scheme"},
      r"transcription 'bad-scheme' \(ocpkit_plugin_broken.malformed:BadScheme, package "
@@ -282,7 +300,7 @@ def test_clashing_name_is_refused_and_the_builtin_stays(fresh_registry):
     ({"transforms": ["bad-apply"]},
      r"transform 'bad-apply' .*apply\(\) must return a pair \(problem, inverse_data\), got EnergyDI"),
 ], ids=["scheme-shape", "not-nlpresult", "bad-status", "transform-return"])
-def test_contract_violations_name_the_plugin(kwargs, message):
+def test_contract_violations_name_the_plugin(kwargs, message, malformed):
     with pytest.raises(ocp.PluginError, match=message):
         ocp.solve(EnergyDI(), nodes=4, **kwargs)
 
@@ -298,7 +316,7 @@ def test_plugin_that_exits_on_import_does_not_end_the_process(fresh_registry):
     assert ocp.solve(EnergyDI(), nodes=4).status == "optimal"
 
 
-def test_entry_of_the_wrong_kind_and_module_attribute_names():
+def test_entry_of_the_wrong_kind_and_module_attribute_names(malformed):
     with pytest.raises(ocp.PluginError, match=r"solver 'wrong-kind' \(ocpkit_plugin_broken.malformed:BadApply, "
                        r"package 'ocpkit-plugin-broken'\) is not a backend class or instance with solve"):
         ocp.solve(EnergyDI(), nodes=4, solver="wrong-kind")
@@ -311,12 +329,21 @@ def test_entry_of_the_wrong_kind_and_module_attribute_names():
     assert sol.solver == "trust-constr" and abs(sol.objective - 6.0) < 1e-6
 
 
-def test_problem_plugin_that_is_not_a_problem():
+def test_problem_plugins_that_are_not_problems_or_fail(malformed):
     with pytest.raises(ocp.PluginError, match=r"problem 'not-a-problem' \(ocpkit_plugin_broken.malformed:"
                        r"NotAProblem, package 'ocpkit-plugin-broken'\) is not an ocp.OptimalControlProblem"):
         ocp.solve("not-a-problem")
-    out = _cli("solve", "not-a-problem")
-    assert out.returncode == 2 and out.stderr.startswith("ocp: error: problem 'not-a-problem'")
+    rows = {(r["kind"], r["name"]): r for r in registry.listing()}
+    assert rows[("problems", "not-a-problem")]["error"].startswith("unusable: problem 'not-a-problem'")
+    assert rows[("solvers", "wrong-kind")]["error"].startswith("unusable: solver 'wrong-kind'")
+    assert "wrong-kind" not in registry.available("solvers")  # it loads, but is no solver
+    assert "not-a-problem" not in registry.available("problems")
+    out = _cli("solve", "broken-problem")
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "ocp: error: problem 'broken-problem' (ocpkit_plugin_broken.raises:Problem, package "
+        "'ocpkit-plugin-broken') failed to load: RuntimeError"), out.stderr
 
 
 # --------------------------------------------------------------------------------------
