@@ -4,12 +4,17 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv clean paper
+.PHONY: demo test docs paper venv clean
 
-$(STAMP): pyproject.toml
+# The example plugins are real, separately packaged distributions: the tests discover them
+# through their entry points (tests/test_plugins.py), exactly as a user's install would.
+PLUGINS := examples/plugin-example examples/plugin-broken
+
+$(STAMP): pyproject.toml $(addsuffix /pyproject.toml,$(PLUGINS))
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[dev,docs]'
+	$(PY) -m pip install -q $(addprefix -e ,$(PLUGINS))
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -22,6 +27,10 @@ test: $(STAMP)
 
 paper: $(STAMP)
 	PYTHONPATH=. $(PY) benchmarks/paper_reproduction.py
+
+# The documentation site, warnings as errors (tests/test_docs.py runs the same build).
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir build/site
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

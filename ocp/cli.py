@@ -1,7 +1,7 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list [--json]``.
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -14,6 +14,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from typing import Any, Sequence
 
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
@@ -45,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
-    sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    ls.add_argument("--json", action="store_true",
+                    help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
     return p
 
 
@@ -138,6 +141,9 @@ def cmd_solve(args) -> int:
         table = Table(title=f"{problem.name}: {sol.transcription} / {sol.solver}", show_header=False)
         for k in JSON_KEYS[3:]:
             table.add_row(k, _fmt(data[k]))
+        notes = getattr(args, "plugin_warnings", [])
+        if notes:
+            table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
         if sol.success:
             v = sol.verify()
             if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
@@ -158,14 +164,38 @@ def cmd_list(args) -> int:
 
     from . import registry
 
+    rows = registry.listing()
+    for note in getattr(args, "plugin_warnings", []):
+        sys.stderr.write(f"ocp: warning: {note}\n")
+    if getattr(args, "json", False):
+        _write_json({"entries": rows}, "-")
+        return 0
     table = Table(title="ocpkit registry")
     for col in ("kind", "name", "package", "loaded", "summary"):
         table.add_column(col)
-    for row in registry.listing():
-        table.add_row(row["kind"], row["name"], row["package"],
-                      "yes" if row["loaded"] else f"no ({row['error']})", row["summary"])
+    for row in rows:
+        pkg = f"{row['package']} {row['version']}".strip()
+        if row["loaded"] and not row["error"]:
+            state = "yes"
+        elif row["loaded"] or row["refused"]:
+            state = str(row["error"])          # "unusable: ..." / "refused: ..."
+        else:
+            state = f"no: {row['error']}"
+        table.add_row(row["kind"], row["name"], pkg, state, row["summary"])
     Console(width=160).print(table)
     return 0
+
+
+def _plugin_warning_catcher(sink: list[str], show):
+    from .errors import PluginWarning
+
+    def catch(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, PluginWarning):
+            sink.append(str(message))
+        else:
+            show(message, category, filename, lineno, file, line)
+
+    return catch
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -177,9 +207,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        if args.command == "solve":
-            return cmd_solve(args)
-        return cmd_list(args)
+        with warnings.catch_warnings():
+            # A broken or refused plugin is reported by `ocp list` (and by the error when it is
+            # the one asked for), not as multi-line Python warnings on every command.
+            args.plugin_warnings = []
+            warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
+            if args.command == "solve":
+                return cmd_solve(args)
+            return cmd_list(args)
     except OcpError as exc:
         sys.stderr.write(f"ocp: error: {exc}\n")
         return 2
