@@ -27,6 +27,8 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "solvers": {
         "ipopt": "solvers.ipopt:Ipopt",
+        "pyomo": "solvers.pyomo_backend:PyomoBackend",
+        "scp": "solvers.scp:SCP",
     },
     "problems": {
         "quadrotor": "problems.quadrotor:Quadrotor",
