@@ -5,12 +5,15 @@ control problems and its convergence properties" (CDC 2016) and
 "Successive convexification: a superlinearly convergent algorithm for
 non-convex optimal control problems" (arXiv:1804.06539, 2018).
 
-At the iterate ``x_k`` the convex subproblem in ``z`` (the next point) is ::
+At the iterate ``x_k`` the convex subproblem in the step ``d`` is ::
 
-    min  grad_f(x_k)^T z + 1/2 (z - x_k)^T H (z - x_k) + w * sum(t)
-    s.t. lbg - t <= g(x_k) + J(x_k) (z - x_k) <= ubg + t,   t >= 0   (virtual controls)
-         lbx <= z <= ubx                                              (hard bounds)
-         ||z - x_k|| <= r                                             (trust region, inf or 2 norm)
+    min  grad_f(x_k)^T d + 1/2 d^T H d + w * (sum(t) + sum(p + q))
+    s.t. g_i(x_k) + J_i(x_k) d - p_i + q_i = lbg_i,   p, q >= 0    (equality rows)
+         lbg_i - t_i <= g_i(x_k) + J_i(x_k) d <= ubg_i + t_i, t >= 0 (inequality rows)
+         lbx - x_k <= d <= ubx - x_k                              (hard bounds)
+         ||d|| <= r                                               (trust region, inf or 2 norm)
+
+``t, p, q`` are the virtual controls (slacks).
 
 ``H`` is the objective's exact Hessian when that is constant (a quadratic
 objective; made positive semidefinite by an eigenvalue clip), optionally plus
@@ -93,9 +96,10 @@ class SCP(Backend):
     feas_tol : float
         Largest constraint violation (scaled) accepted as feasible (default 1e-8).
     penalty : float
-        Weight ``w`` of the virtual controls (default 1e4).
+        Weight ``w`` of the virtual controls (default 100; must exceed the
+        largest multiplier of the scaled NLP for the exact-penalty argument).
     trust_region : float
-        Initial radius (scaled variables; default 1.0).
+        Initial radius (scaled variables; default 0.1).
     trust_norm : {"inf", "2"}
     r_min, r_max : float
         Radius limits (default 1e-12, 1e3).
@@ -117,8 +121,8 @@ class SCP(Backend):
     handles_bounds = True           # bounds are hard constraints of every subproblem
     returns_multipliers = True      # duals of the last convex subproblem (trust region inactive)
     handles_nonconvex_objective = False
-    option_defaults = {"max_iter": 300, "tol": 1e-9, "feas_tol": 1e-8, "penalty": 1e4,
-                       "trust_region": 1.0, "trust_norm": "inf", "r_min": 1e-12, "r_max": 1e3,
+    option_defaults = {"max_iter": 300, "tol": 1e-9, "feas_tol": 1e-8, "penalty": 100.0,
+                       "trust_region": 0.1, "trust_norm": "inf", "r_min": 1e-12, "r_max": 1e3,
                        "rho0": 0.0, "rho1": 0.25, "rho2": 0.7, "alpha": 2.0, "beta": 3.2,
                        "quadratic": "auto", "qp_solver": "CLARABEL", "qp_tol": 1e-10,
                        "kkt_tol": 1e-8, "second_order_correction": True,
@@ -136,44 +140,69 @@ class SCP(Backend):
         nnz = len(rows)
         lbg, ubg = np.asarray(nlp.lbg, float), np.asarray(nlp.ubg, float)
         lbx, ubx = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
-        iu = np.flatnonzero(np.isfinite(ubg))
-        il = np.flatnonzero(np.isfinite(lbg))
+        eq = np.isfinite(lbg) & (lbg == ubg)
+        ie = np.flatnonzero(eq)
+        iu = np.flatnonzero(np.isfinite(ubg) & ~eq)
+        il = np.flatnonzero(np.isfinite(lbg) & ~eq)
         rows_t = np.union1d(iu, il)
         pos = {r: k for k, r in enumerate(rows_t)}
-        z = cp.Variable(n, name="z")
-        t = cp.Variable(len(rows_t), nonneg=True, name="virtual_control")
-        P = {"xk": cp.Parameter(n, name="xk"), "grad": cp.Parameter(n, name="grad"),
+        d = cp.Variable(n, name="step")
+        t = cp.Variable(len(rows_t), nonneg=True, name="virtual_control_ineq")
+        vp = cp.Variable(len(ie), nonneg=True, name="virtual_control_eq_plus")
+        vm = cp.Variable(len(ie), nonneg=True, name="virtual_control_eq_minus")
+        P = {"grad": cp.Parameter(n, name="grad"),
              "c": cp.Parameter(m, name="c"), "jnz": cp.Parameter(nnz, name="jac_nonzeros"),
              "r": cp.Parameter(nonneg=True, name="radius")}
         cons = []
         h_const = self._constant_hessian(nlp)
-        obj = P["grad"] @ z
-        d = z - P["xk"]
+        obj = P["grad"] @ d
         if h_const is not None:
             obj = obj + 0.5 * cp.quad_form(d, cp.psd_wrap(h_const)) if h_const.nnz else obj
-        if self.options["quadratic"] == "diagonal":
+        quad = str(self.options["quadratic"])
+        if quad not in ("auto", "none", "diagonal", "gershgorin"):
+            raise SolverError(f"solver 'scp': quadratic={quad!r}; use 'auto', 'none', 'diagonal' or "
+                              "'gershgorin'")
+        if quad == "diagonal":
             P["hdiag"] = cp.Parameter(n, nonneg=True, name="hess_diag")
             obj = obj + 0.5 * cp.sum(cp.multiply(P["hdiag"], cp.square(d)))
+        pairs = None
+        if quad == "gershgorin":
+            hi, hj = (np.asarray(a, int) for a in fn.hess_sparsity.get_triplet())
+            keep = hi < hj
+            pairs = (hi[keep], hj[keep])
+            P["ap"] = cp.Parameter(int(keep.sum()), nonneg=True, name="hess_pos")
+            P["am"] = cp.Parameter(int(keep.sum()), nonneg=True, name="hess_neg")
+            P["he"] = cp.Parameter(n, nonneg=True, name="hess_excess")
+            terms = [cp.sum(cp.multiply(P["he"], cp.square(d)))]
+            if keep.any():
+                terms += [cp.sum(cp.multiply(P["ap"], cp.square(d[pairs[0]] + d[pairs[1]]))),
+                          cp.sum(cp.multiply(P["am"], cp.square(d[pairs[0]] - d[pairs[1]])))]
+            obj = obj + 0.5 * sum(terms[1:], terms[0])
         P["w"] = cp.Parameter(nonneg=True, name="penalty")
         if len(rows_t):
             obj = obj + P["w"] * cp.sum(t)
+        if len(ie):
+            obj = obj + P["w"] * (cp.sum(vp) + cp.sum(vm))
         if m:
             if nnz:
                 S = sp.csr_matrix((np.ones(nnz), (rows, np.arange(nnz))), shape=(m, nnz))
-                v = P["c"] + S @ cp.multiply(P["jnz"], z[cols])
+                v = P["c"] + S @ cp.multiply(P["jnz"], d[cols])
             else:
-                v = P["c"] + 0 * cp.sum(z)
+                v = P["c"] + 0 * cp.sum(d)
             tu = np.array([pos[r] for r in iu], int)
             tl = np.array([pos[r] for r in il], int)
+            c_eq = v[ie] - lbg[ie] - vp + vm == 0 if len(ie) else None
             c_up = v[iu] <= ubg[iu] + t[tu] if len(iu) else None
             c_lo = v[il] >= lbg[il] - t[tl] if len(il) else None
-            cons += [c for c in (c_up, c_lo) if c is not None]
+            cons += [c for c in (c_eq, c_up, c_lo) if c is not None]
         else:
-            c_up = c_lo = None
+            c_eq = c_up = c_lo = None
         bu = np.flatnonzero(np.isfinite(ubx))
         bl = np.flatnonzero(np.isfinite(lbx))
-        b_up = z[bu] <= ubx[bu] if len(bu) else None
-        b_lo = z[bl] >= lbx[bl] if len(bl) else None
+        P["dup"] = cp.Parameter(len(bu), name="ubx_minus_xk")
+        P["dlo"] = cp.Parameter(len(bl), name="lbx_minus_xk")
+        b_up = d[bu] <= P["dup"] if len(bu) else None
+        b_lo = d[bl] >= P["dlo"] if len(bl) else None
         cons += [c for c in (b_up, b_lo) if c is not None]
         if str(self.options["trust_norm"]) in ("inf", "linf", "l_inf"):
             cons += [d <= P["r"], -d <= P["r"]]
@@ -184,8 +213,8 @@ class SCP(Backend):
         prob = cp.Problem(cp.Minimize(obj), cons)
         if not prob.is_dpp():  # pragma: no cover - a construction error of ours
             raise SolverError("solver 'scp': the convex subproblem is not DPP (internal error)")
-        sub = {"prob": prob, "z": z, "t": t, "P": P, "iu": iu, "il": il, "c_up": c_up, "c_lo": c_lo,
-               "bu": bu, "bl": bl, "b_up": b_up, "b_lo": b_lo, "H": h_const, "rows_t": rows_t}
+        sub = {"prob": prob, "d": d, "t": t, "P": P, "iu": iu, "il": il, "ie": ie, "c_eq": c_eq, "c_up": c_up, "c_lo": c_lo,
+               "bu": bu, "bl": bl, "pairs": pairs, "b_up": b_up, "b_lo": b_lo, "H": h_const, "rows_t": rows_t}
         return sub
 
     def _constant_hessian(self, nlp: NLP):
@@ -230,7 +259,7 @@ class SCP(Backend):
             return False, f"{name} failed: {exc}"
         st = sub["prob"].status
         self._qp_status[st] = self._qp_status.get(st, 0) + 1
-        return st in ("optimal", "optimal_inaccurate") and sub["z"].value is not None, st
+        return st in ("optimal", "optimal_inaccurate") and sub["d"].value is not None, st
 
     # -- the iteration -------------------------------------------------------------------
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
@@ -286,6 +315,11 @@ class SCP(Backend):
                 val += 0.5 * float(dz @ (H @ dz))
             if "hdiag" in P:
                 val += 0.5 * float(np.sum(P["hdiag"].value * dz * dz))
+            if "he" in P:
+                pi, pj = sub["pairs"]
+                val += 0.5 * float(np.sum(P["he"].value * dz * dz)
+                                   + np.sum(P["ap"].value * (dz[pi] + dz[pj]) ** 2)
+                                   + np.sum(P["am"].value * (dz[pi] - dz[pj]) ** 2))
             return val
 
         phi = merit(f, g)
@@ -293,6 +327,7 @@ class SCP(Backend):
         lam_for_hess = np.zeros(nlp.m)
         last_reject_nan = False
         n_qp_fail = 0
+        n_nan = 0
         it = 0
         for it in range(1, int(o["max_iter"]) + 1):
             if o["max_wall_time"] is not None and time.perf_counter() - t0 > float(o["max_wall_time"]):
@@ -301,14 +336,17 @@ class SCP(Backend):
             grad = fn.grad_f(x)
             J = fn.jac_g(x)
             jnz = _nonzeros_in_pattern(J, rows, cols)
-            P["xk"].value = x
             P["grad"].value = grad
             P["jnz"].value = jnz
-            P["c"].value = g - J @ x
+            P["c"].value = g
+            P["dup"].value = (ubx - x)[sub["bu"]]
+            P["dlo"].value = (lbx - x)[sub["bl"]]
             P["r"].value = r
             if "hdiag" in P:
                 Hl = fn.hess_lag(x, lam_for_hess, 1.0)
                 P["hdiag"].value = np.maximum(Hl.diagonal(), 0.0)
+            if "he" in P:
+                _gershgorin(P, fn.hess_lag(x, lam_for_hess, 1.0), sub["pairs"])
             ok, qst = self._solve_sub(sub)
             if not ok:
                 n_qp_fail += 1
@@ -318,7 +356,7 @@ class SCP(Backend):
                 r = max(r / float(o["alpha"]), float(o["r_min"]))
                 continue
             n_qp_fail = 0
-            z = np.clip(np.asarray(sub["z"].value, float), lbx, ubx)
+            z = np.clip(x + np.asarray(sub["d"].value, float), lbx, ubx)
             dz = z - x
             step = float(np.max(np.abs(dz), initial=0.0))
             Lz = model(dz, grad, J)
@@ -328,7 +366,7 @@ class SCP(Backend):
             stat = float(np.max(np.abs(grad + J.T @ lam_g + lam_x), initial=0.0))
             viol_k = float(np.max(_viol(g, lbg, ubg), initial=0.0))
             kkt_scale = 1.0 + float(np.max(np.abs(grad), initial=0.0))
-            tr_active = step >= 0.999 * r
+            tr_active = step >= 0.9 * r
             if progress is not None:
                 progress(it, f * nlp.f_scale, viol_k, {"radius": r, "step": step, "stationarity": stat})
             if viol_k <= ftol and stat <= kkt_tol * kkt_scale and not tr_active:
@@ -340,16 +378,17 @@ class SCP(Backend):
             fz, gz = _safe_eval(fn, z, nlp.m)
             finite = math.isfinite(fz) and bool(np.all(np.isfinite(gz)))
             phiz = merit(fz, gz) if finite else math.inf
+            n_nan += 0 if finite else 1
             rho = _ratio(phi, phiz, pred)
             soc = ""
             if finite and rho < float(o["rho1"]) and bool(o["second_order_correction"]) and nlp.m:
                 # second-order correction: the same model at x_k, with the constraint curvature
                 # seen at z moved into the constant term (counters the Maratos effect)
-                P["c"].value = g - J @ x + (gz - g - J @ dz)
+                P["c"].value = gz - J @ dz
                 ok2, _ = self._solve_sub(sub)
-                P["c"].value = g - J @ x
+                P["c"].value = g
                 if ok2:
-                    z2 = np.clip(np.asarray(sub["z"].value, float), lbx, ubx)
+                    z2 = np.clip(x + np.asarray(sub["d"].value, float), lbx, ubx)
                     f2, g2 = _safe_eval(fn, z2, nlp.m)
                     if math.isfinite(f2) and np.all(np.isfinite(g2)):
                         phi2 = merit(f2, g2)
@@ -367,11 +406,18 @@ class SCP(Backend):
                 if finite and phiz <= phi:
                     x, f, g, phi = z, fz, gz, phiz
                 viol = float(np.max(_viol(g, lbg, ubg), initial=0.0))
-                if viol <= ftol:
-                    status = "optimal" if stat <= 1e3 * kkt_tol * kkt_scale else "acceptable"
+                if viol <= ftol and stat <= 1e3 * kkt_tol * kkt_scale:
+                    status = "optimal" if stat <= kkt_tol * kkt_scale else "acceptable"
                     return result(status, "solver 'scp': converged (the convex model predicts no "
                                   f"further decrease; stationarity {stat:.2g})", x, it, lam_g, lam_x,
                                   {"scp_stationarity": stat})
+                if viol <= ftol:
+                    why = (f"; {n_nan} trial points gave NaN/inf in f or g" if n_nan else "")
+                    return result("numerical_error", "solver 'scp': the convex model predicts no "
+                                  f"further decrease but the KKT residual is {stat:.3g}: the "
+                                  f"linearisation is unreliable here{why}. The last finite "
+                                  f"iterate is kept. SCP suits {SUITS}", x, it, lam_g, lam_x,
+                                  {"scp_stationarity": stat, "scp_nan_trials": n_nan})
                 return result("infeasible", f"solver 'scp': converged to a point where the virtual "
                               f"controls do not vanish (max violation {viol:.3g} > feas_tol = "
                               f"{ftol:g}): the problem is (locally) infeasible from this guess. SCP "
@@ -389,9 +435,9 @@ class SCP(Backend):
                     r = r * float(o["beta"])
             r = min(r, float(o["r_max"]))
             if r < float(o["r_min"]):
-                if last_reject_nan:
-                    return result("numerical_error", "solver 'scp': every trial point gave NaN/inf in "
-                                  "f or g until the trust region collapsed; the last finite iterate is "
+                if last_reject_nan or n_nan:
+                    return result("numerical_error", f"solver 'scp': {n_nan} trial points gave NaN/inf in "
+                                  "f or g and the trust region collapsed; the last finite iterate is "
                                   "kept", x, it, lam_g, lam_x)
                 viol = float(np.max(_viol(g, lbg, ubg), initial=0.0))
                 return result("numerical_error", f"solver 'scp': the trust region collapsed "
@@ -407,12 +453,29 @@ class SCP(Backend):
         """Multipliers (L = f + lam_g^T g + lam_x^T x) from the subproblem's duals."""
         lam_g = np.zeros(nlp.m)
         lam_x = np.zeros(nlp.n)
-        for con, idx, sgn, out in ((sub["c_up"], sub["iu"], 1.0, lam_g), (sub["c_lo"], sub["il"], -1.0, lam_g),
+        for con, idx, sgn, out in ((sub["c_eq"], sub["ie"], 1.0, lam_g), (sub["c_up"], sub["iu"], 1.0, lam_g), (sub["c_lo"], sub["il"], -1.0, lam_g),
                                    (sub["b_up"], sub["bu"], 1.0, lam_x), (sub["b_lo"], sub["bl"], -1.0, lam_x)):
             if con is None or con.dual_value is None:
                 continue
             out[idx] += sgn * np.asarray(con.dual_value, float).reshape(-1)
         return lam_g, lam_x
+
+
+def _gershgorin(P: dict, Hl: sp.csc_matrix, pairs) -> None:
+    """Parameters of 1/2 d^T M d, M = H + the smallest diagonal shift making it diagonally dominant.
+
+    d^T M d = sum_{i<j} [max(H_ij,0) (d_i + d_j)^2 + max(-H_ij,0) (d_i - d_j)^2] + sum_i e_i d_i^2,
+    e_i = max(H_ii - sum_{j != i} |H_ij|, 0): positive semidefinite by construction, equal to H
+    where H is already diagonally dominant.
+    """
+    H = sp.csc_matrix(Hl)
+    pi, pj = pairs
+    hij = np.asarray(H[pi, pj], float).reshape(-1) if len(pi) else np.zeros(0)
+    A = abs(H)
+    off = np.asarray(A.sum(axis=1)).reshape(-1) - abs(H.diagonal())
+    P["ap"].value = np.maximum(hij, 0.0)
+    P["am"].value = np.maximum(-hij, 0.0)
+    P["he"].value = np.maximum(H.diagonal() - off, 0.0)
 
 
 def _ratio(phi: float, phiz: float, pred: float) -> float:
