@@ -105,11 +105,14 @@ class SCP(Backend):
         Radius limits (default 1e-12, 1e3).
     rho0, rho1, rho2, alpha, beta : float
         SCvx trust-region parameters (default 0, 0.25, 0.7, 2, 3.2).
-    quadratic : {"auto", "none", "diagonal"}
-        Objective model: "auto" = exact constant Hessian of a quadratic
-        objective (PSD part), linear otherwise; "diagonal" adds the positive
-        part of the Lagrangian Hessian's diagonal (a cvxpy parameter); "none"
-        = linear.
+    quadratic : {"diagonal", "auto", "gershgorin", "none"}
+        Objective model.  "auto" = classic SCvx: the exact Hessian of the
+        objective when it is constant (PSD part), linear otherwise.
+        "diagonal" (default) adds the positive part of the diagonal of the
+        Hessian of ``lam^T g`` (plus of f when f is not quadratic), with the
+        multipliers of the last subproblem, as a cvxpy parameter.
+        "gershgorin" adds the whole Lagrangian Hessian made diagonally
+        dominant (PSD) by the smallest diagonal shift.  "none" = linear.
     qp_solver : {"CLARABEL", "OSQP"}
     qp_tol : float
         Tolerance passed to the convex solver (default 1e-10).
@@ -124,7 +127,7 @@ class SCP(Backend):
     option_defaults = {"max_iter": 300, "tol": 1e-9, "feas_tol": 1e-8, "penalty": 100.0,
                        "trust_region": 0.1, "trust_norm": "inf", "r_min": 1e-12, "r_max": 1e3,
                        "rho0": 0.0, "rho1": 0.25, "rho2": 0.7, "alpha": 2.0, "beta": 3.2,
-                       "quadratic": "auto", "qp_solver": "CLARABEL", "qp_tol": 1e-10,
+                       "quadratic": "diagonal", "qp_solver": "CLARABEL", "qp_tol": 1e-10,
                        "kkt_tol": 1e-8, "second_order_correction": True,
                        "max_wall_time": None}
 
@@ -254,7 +257,9 @@ class SCP(Backend):
         else:
             raise SolverError(f"solver 'scp': qp_solver={name!r}; use 'CLARABEL' or 'OSQP'")
         try:
-            sub["prob"].solve(solver=name, warm_start=True, **kw)
+            with warnings.catch_warnings():  # "inaccurate" is recorded in the status counts instead
+                warnings.simplefilter("ignore", UserWarning)
+                sub["prob"].solve(solver=name, warm_start=True, **kw)
         except cp.error.SolverError as exc:
             return False, f"{name} failed: {exc}"
         st = sub["prob"].status
@@ -301,6 +306,8 @@ class SCP(Backend):
         P = sub["P"]
         H = sub["H"]
         P["w"].value = w
+        # the objective's own curvature is already in H when it is constant: do not count it twice
+        sigma_f = 0.0 if H is not None else 1.0
         rows, cols = (np.asarray(a, int) for a in fn.jac_sparsity.get_triplet())
 
         kkt_tol = float(o["kkt_tol"])
@@ -343,10 +350,10 @@ class SCP(Backend):
             P["dlo"].value = (lbx - x)[sub["bl"]]
             P["r"].value = r
             if "hdiag" in P:
-                Hl = fn.hess_lag(x, lam_for_hess, 1.0)
+                Hl = fn.hess_lag(x, lam_for_hess, sigma_f)
                 P["hdiag"].value = np.maximum(Hl.diagonal(), 0.0)
             if "he" in P:
-                _gershgorin(P, fn.hess_lag(x, lam_for_hess, 1.0), sub["pairs"])
+                _gershgorin(P, fn.hess_lag(x, lam_for_hess, sigma_f), sub["pairs"])
             ok, qst = self._solve_sub(sub)
             if not ok:
                 n_qp_fail += 1
@@ -366,7 +373,7 @@ class SCP(Backend):
             stat = float(np.max(np.abs(grad + J.T @ lam_g + lam_x), initial=0.0))
             viol_k = float(np.max(_viol(g, lbg, ubg), initial=0.0))
             kkt_scale = 1.0 + float(np.max(np.abs(grad), initial=0.0))
-            tr_active = step >= 0.9 * r
+            tr_active = step >= 0.99 * r
             if progress is not None:
                 progress(it, f * nlp.f_scale, viol_k, {"radius": r, "step": step, "stationarity": stat})
             if viol_k <= ftol and stat <= kkt_tol * kkt_scale and not tr_active:
