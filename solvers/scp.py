@@ -253,7 +253,7 @@ class SCP(Backend):
         if name == "CLARABEL":
             kw = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": 500}
         elif name == "OSQP":
-            kw = {"eps_abs": tol, "eps_rel": tol, "max_iter": 200000, "polish": True}
+            kw = {"eps_abs": tol, "eps_rel": tol, "max_iter": 20000, "polish": True}
         else:
             raise SolverError(f"solver 'scp': qp_solver={name!r}; use 'CLARABEL' or 'OSQP'")
         try:

@@ -318,3 +318,13 @@ def test_nan_at_the_initial_guess_is_refused_before_solving():
 
     with pytest.raises(ocp.EvaluationError, match="initial guess"):
         ocp.solve(NaNAtGuess(), nodes=10, solver="scp")
+
+
+@pytest.mark.parametrize("solver", ["pyomo", "scp"])
+def test_front_end_progress(solver):
+    calls = []
+    sol = ocp.solve(LQ(), nodes=20, solver=solver, progress=lambda *a: calls.append(a))
+    assert sol.status == "optimal"
+    assert sol.objective == pytest.approx(math.tanh(1.0) / 2, rel=1e-10)
+    assert calls and all(len(c) == 4 and math.isfinite(c[1]) for c in calls)
+    assert calls[-1][2] <= 1e-8  # the last reported infeasibility
