@@ -268,8 +268,18 @@ class PyomoBackend(Backend):
         opts.update(dict(o["solver_options"] or {}))
         return opts
 
-    def _fail(self, nlp: NLP, status: str, msg: str, t0: float, native: str, **stats) -> NLPResult:
-        x = np.asarray(nlp.x0, float)
+    @staticmethod
+    def _last_x(nlp: NLP, callbacks: list, col: np.ndarray) -> np.ndarray | None:
+        """The last iterate the progress callback saw, in NLP order (``None`` if none)."""
+        if not callbacks or callbacks[0].last_x is None:
+            return None
+        x = np.asarray(nlp.x0, float).copy()
+        x[col] = callbacks[0].last_x
+        return x
+
+    def _fail(self, nlp: NLP, status: str, msg: str, t0: float, native: str,
+              x: np.ndarray | None = None, **stats) -> NLPResult:
+        x = np.asarray(nlp.x0 if x is None else x, float)
         try:
             f, g = nlp.functions.f(x), nlp.functions.g(x)
         except Exception:  # noqa: BLE001
@@ -371,7 +381,8 @@ class PyomoBackend(Backend):
         if progress is not None:
             from .ipopt import _Progress
 
-            sub = _SubNLP(nx_nl, len(row), np.asarray(nb.g_lb, float), np.asarray(nb.g_ub, float))
+            sub = _SubNLP(nx_nl, len(row), np.asarray(nb.g_lb, float), np.asarray(nb.g_ub, float),
+                          nlp.f_scale)
             cb = _Progress(sub, progress)  # type: ignore[arg-type]
             opts["iteration_callback"] = cb
             it_log.append(cb)
@@ -394,10 +405,11 @@ class PyomoBackend(Backend):
                 with redirect_stdout(buf):
                     res = solver(**args)
         except KeyboardInterrupt:
-            return self._fail(nlp, "interrupted", "interrupted by the user", t0, "interrupted", **stats)
+            return self._fail(nlp, "interrupted", "interrupted by the user", t0, "interrupted",
+                              x=self._last_x(nlp, it_log, col), **stats)
         except RuntimeError as exc:
             return self._fail(nlp, "error", f"IPOPT on the .nl file failed: {exc}", t0, "ipopt_failed",
-                              **stats)
+                              x=self._last_x(nlp, it_log, col), **stats)
         st = solver.stats()
         native = st.get("return_status", "unknown")
         x = x0.copy()
@@ -483,8 +495,8 @@ class PyomoBackend(Backend):
 class _SubNLP:
     """The bits of an NLP the IPOPT progress callback reads, for the .nl problem."""
 
-    def __init__(self, n: int, m: int, lbg: np.ndarray, ubg: np.ndarray):
-        self.n, self.m, self.lbg, self.ubg, self.f_scale = n, m, lbg, ubg, 1.0
+    def __init__(self, n: int, m: int, lbg: np.ndarray, ubg: np.ndarray, f_scale: float):
+        self.n, self.m, self.lbg, self.ubg, self.f_scale = n, m, lbg, ubg, f_scale
 
 
 def _multipliers_by_kkt(nlp: NLP, x: np.ndarray, duals: np.ndarray, tol: float = 1e-5):

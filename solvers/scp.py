@@ -253,7 +253,9 @@ class SCP(Backend):
         if name == "CLARABEL":
             kw = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": 500}
         elif name == "OSQP":
-            kw = {"eps_abs": tol, "eps_rel": tol, "max_iter": 20000, "polish": True}
+            # OSQP (first order) does not reach 1e-10; polishing recovers the active set
+            eps = max(tol, 1e-7)
+            kw = {"eps_abs": eps, "eps_rel": eps, "max_iter": 50000, "polish": True}
         else:
             raise SolverError(f"solver 'scp': qp_solver={name!r}; use 'CLARABEL' or 'OSQP'")
         try:
@@ -332,7 +334,6 @@ class SCP(Backend):
         phi = merit(f, g)
         lam_g = lam_x = None
         lam_for_hess = np.zeros(nlp.m)
-        last_reject_nan = False
         n_qp_fail = 0
         n_nan = 0
         it = 0
@@ -401,7 +402,7 @@ class SCP(Backend):
                         phi2 = merit(f2, g2)
                         rho2 = _ratio(phi, phi2, pred)
                         if rho2 > rho:
-                            z, fz, gz, phiz, rho, soc = z2, f2, gz * 0 + g2, phi2, rho2, "s"
+                            z, fz, gz, phiz, rho, soc = z2, f2, g2, phi2, rho2, "s"
                             dz = z - x
                             step = float(np.max(np.abs(dz), initial=0.0))
             log_lines.append(f"{it:5d} {f:14.8e} {viol_k:10.3e} {phi:12.6e} {step:10.3e} "
@@ -430,7 +431,6 @@ class SCP(Backend):
                               f"{ftol:g}): the problem is (locally) infeasible from this guess. SCP "
                               f"suits {SUITS}", x, it, lam_g, lam_x)
             # SCvx trust-region update
-            last_reject_nan = not finite
             if rho < float(o["rho0"]):
                 r = r / float(o["alpha"])
             else:
@@ -442,7 +442,7 @@ class SCP(Backend):
                     r = r * float(o["beta"])
             r = min(r, float(o["r_max"]))
             if r < float(o["r_min"]):
-                if last_reject_nan or n_nan:
+                if n_nan:
                     return result("numerical_error", f"solver 'scp': {n_nan} trial points gave NaN/inf in "
                                   "f or g and the trust region collapsed; the last finite iterate is "
                                   "kept", x, it, lam_g, lam_x)
