@@ -472,10 +472,11 @@ class PyomoBackend(Backend):
         tc = results.solver.termination_condition
         status = {TC.optimal: "optimal", TC.locallyOptimal: "optimal", TC.globallyOptimal: "optimal",
                   TC.feasible: "acceptable", TC.infeasible: "infeasible",
-                  TC.locallyInfeasible: "infeasible", TC.unbounded: "unbounded",
-                  TC.maxIterations: "max_iterations", TC.maxTimeLimit: "max_time",
-                  TC.userInterrupt: "interrupted", TC.maxEvaluations: "max_iterations",
-                  TC.internalSolverError: "numerical_error"}.get(tc, "error")
+                  TC.infeasibleOrUnbounded: "infeasible", TC.unbounded: "unbounded",
+                  TC.maxIterations: "max_iterations", TC.maxEvaluations: "max_iterations",
+                  TC.maxTimeLimit: "max_time", TC.userInterrupt: "interrupted",
+                  TC.minStepLength: "numerical_error", TC.internalSolverError: "numerical_error",
+                  TC.solverFailure: "numerical_error"}.get(tc, "error")
         x = np.asarray(nlp.x0, float).copy()
         lam_g = lam_x = None
         if len(results.solution) > 0:
@@ -499,26 +500,28 @@ class _SubNLP:
         self.n, self.m, self.lbg, self.ubg, self.f_scale = n, m, lbg, ubg, f_scale
 
 
-def _multipliers_by_kkt(nlp: NLP, x: np.ndarray, duals: np.ndarray, tol: float = 1e-5):
-    """Constraint multipliers in ocpkit's sign convention from a solver's ``dual`` suffix.
+def _multipliers_by_kkt(nlp: NLP, x: np.ndarray, duals: np.ndarray):
+    """Multipliers in ocpkit's sign convention from a solver's ``dual`` suffix.
 
-    AMPL-interfaced solvers report duals with their own sign convention;
-    whichever sign makes the stationarity residual vanish on the variables
-    strictly inside their bounds is taken (``None`` if neither does).
+    AMPL-interfaced solvers report duals with their own sign convention.  The
+    sign that makes the stationarity residual ``r = grad f + J^T lam_g`` small
+    on the variables away from their bounds is taken, if it is clearly better
+    than the other (100x) and small (1e-3 of the gradient); the bound
+    multipliers are then ``lam_x = -r`` (so stationarity holds exactly).
+    ``(None, None)`` if neither sign qualifies.
     """
     fn = nlp.functions
     grad = fn.grad_f(x)
     J = fn.jac_g(x)
-    inside = (x > nlp.lbx + 1e-7) & (x < nlp.ubx - 1e-7)
-    best = None
+    inside = (x > nlp.lbx + 1e-4) & (x < nlp.ubx - 1e-4)
+    scale = 1.0 + float(np.max(np.abs(grad), initial=0.0))
+    res = []
     for sign in (-1.0, 1.0):
         lam = sign * duals
         r = grad + J.T @ lam
-        res = float(np.max(np.abs(r[inside]), initial=0.0))
-        scale = 1.0 + float(np.max(np.abs(grad), initial=0.0))
-        if res <= tol * scale and (best is None or res < best[0]):
-            best = (res, lam, -r)
-    if best is None:
-        return None, None
-    lam_x = np.where(inside, 0.0, best[2])
-    return best[1], lam_x
+        res.append((float(np.max(np.abs(r[inside]), initial=0.0)), lam, r))
+    res.sort(key=lambda t: t[0])
+    best, other = res
+    if best[0] <= 1e-3 * scale and best[0] * 100 <= other[0]:
+        return best[1], -best[2]
+    return None, None

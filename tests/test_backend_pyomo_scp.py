@@ -206,6 +206,48 @@ def test_pyomo_keeps_nl_file_and_forced_solverfactory_without_executable(tmp_pat
         assert bad.status == "error" and "path='auto'" in bad.message
 
 
+STAND_IN_IPOPT = '"""A stand-in AMPL \'ipopt\' executable: solves the .nl file with CasADi\'s IPOPT, writes a .sol file."""\nimport os, sys\nimport casadi as ca\nimport numpy as np\nargs = sys.argv[1:]\nif not args or args[0] in ("-v", "--version"):\n    print("Ipopt 3.14.0 (ocpkit test stand-in, CasADi)"); sys.exit(0)\nstub = args[0]\nnl = stub if stub.endswith(".nl") else stub + ".nl"\nnb = ca.NlpBuilder(); nb.import_nl(nl, {"verbose": False})\nx = ca.vertcat(*nb.x); g = ca.vertcat(*nb.g)\nopts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive"}\nfor tok in os.environ.get("ipopt_options", "").split():\n    k, _, v = tok.partition("=")\n    if k in ("tol", "max_iter"):\n        opts["ipopt." + k] = float(v) if k == "tol" else int(v)\nS = ca.nlpsol("s", "ipopt", {"x": x, "f": nb.f, "g": g}, opts)\nr = S(x0=nb.x_init, lbx=nb.x_lb, ubx=nb.x_ub, lbg=nb.g_lb, ubg=nb.g_ub)\nst = S.stats()["return_status"]\ncode = {"Solve_Succeeded": 0, "Infeasible_Problem_Detected": 200,\n        "Maximum_Iterations_Exceeded": 400}.get(st, 500)\nlam = -np.asarray(r["lam_g"]).ravel()   # AMPL sign convention (as Ipopt\'s ASL interface)\nxs = np.asarray(r["x"]).ravel()\nm, n = lam.size, xs.size\nwith open(nl[:-3] + ".sol", "w") as f:\n    f.write(f"Ipopt 3.14.0 (stand-in): {st}\\n\\nOptions\\n3\\n1\\n1\\n0\\n{m}\\n{m}\\n{n}\\n{n}\\n")\n    f.writelines(f"{float(v)!r}\\n" for v in lam)\n    f.writelines(f"{float(v)!r}\\n" for v in xs)\n    f.write(f"objno 0 {code}\\n")\n'
+
+
+@pytest.fixture
+def ampl_ipopt_stand_in(tmp_path):
+    """An ``ipopt`` executable on PATH for Pyomo's SolverFactory, backed by CasADi's IPOPT.
+
+    There is no real AMPL ``ipopt`` on this machine; the stand-in reads the .nl
+    file, solves it and writes a .sol file with duals in AMPL's sign convention
+    (the negative of CasADi's), so the SolverFactory path can be exercised.
+    """
+    import os
+    import sys
+
+    from pyomo.common import Executable
+
+    exe = tmp_path / "ipopt"
+    exe.write_text(f"#!{sys.executable}\n" + STAND_IN_IPOPT)
+    exe.chmod(0o755)
+    old = os.environ["PATH"]
+    os.environ["PATH"] = f"{tmp_path}{os.pathsep}{old}"
+    Executable("ipopt").rehash()
+    try:
+        yield exe
+    finally:
+        os.environ["PATH"] = old
+        Executable("ipopt").rehash()
+
+
+def test_pyomo_solverfactory_path(ampl_ipopt_stand_in, cases):
+    nlp, ref = cases["quadrotor"]
+    r = PyomoBackend().solve(nlp)
+    assert r.stats["pyomo_path"] == "solverfactory" and r.status == "optimal"
+    assert rel(r.f, ref.f) <= 1e-9
+    assert r.stats["multipliers_verified_by_kkt"]
+    assert np.max(np.abs(r.lam_g - ref.lam_g)) <= 1e-6 * np.max(np.abs(ref.lam_g))
+    bad = PyomoBackend().solve(nlp_of(Unreachable(), nodes=10))
+    assert bad.status == "infeasible"
+    # path="nl" still bypasses an available SolverFactory
+    assert PyomoBackend(path="nl").solve(cases["lq"][0]).stats["pyomo_path"] == "nl+casadi-ipopt"
+
+
 def test_pyomo_unsupported_operation_is_an_error_naming_it():
     x = ca.SX.sym("x", 2)
     nlp = NLP(x=x, f=ca.floor(x[0]) + x[1] ** 2, g=ca.vertcat(x[0] + x[1]), lbx=np.full(2, -5.0),
