@@ -15,12 +15,16 @@ At the iterate ``x_k`` the convex subproblem in the step ``d`` is ::
 
 ``t, p, q`` are the virtual controls (slacks).
 
-``H`` is the objective's exact Hessian when that is constant (a quadratic
-objective; made positive semidefinite by an eigenvalue clip), optionally plus
-the positive part of the diagonal of the Lagrangian Hessian; otherwise 0 (a
-linear model).  The virtual controls ``t`` make every subproblem feasible;
-their weight ``w`` is an exact penalty: a point where they vanish and the step
-is zero is a KKT point of the NLP when ``w`` exceeds the largest multiplier.
+``H`` (option ``quadratic``) is the objective's exact Hessian when that is
+constant (a quadratic objective; made positive semidefinite by an eigenvalue
+clip), plus by default the positive part of the diagonal of the Hessian of
+``lam^T g`` at the last subproblem's multipliers; ``"auto"`` is classic SCvx
+(no constraint curvature), ``"gershgorin"`` the whole Lagrangian Hessian
+shifted to diagonal dominance.  The virtual controls make every subproblem
+feasible; their weight ``w`` is an exact penalty: a point where they vanish
+and the step is zero is a KKT point of the NLP when ``w`` exceeds the largest
+multiplier.  Termination is on the NLP's KKT residual with the subproblem's
+multipliers (trust region inactive, virtual controls below ``feas_tol``).
 
 The subproblem is a cvxpy problem built ONCE with Parameters (DPP): the
 Jacobian enters as a parameter vector of its nonzeros (the fixed CasADi
@@ -38,9 +42,11 @@ point where f or g is NaN/inf is rejected like a bad step.
 Suits smooth, moderately nonlinear problems with a reasonable initial guess,
 in particular linear or convex-quadratic objectives with nonlinear
 constraints (SCvx's design case).  Not for strongly nonconvex objectives: the
-model of the objective is linear (or its convex part), so curvature of the
-Lagrangian is ignored and convergence near a solution is at best linear for
-problems whose solution is not a vertex of the linearised constraints.
+objective model is its convex part, and convergence near a solution is slow
+(at best linear) for problems whose solution is not a vertex of the
+linearised constraints (measured in docs/backend-pyomo-scp.md: the quadrotor
+from its default guess is 24 % above the optimum after 300 iterations; from a
+guess within 1 % it converges to 1.7e-8).
 """
 
 from __future__ import annotations
