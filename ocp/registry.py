@@ -24,6 +24,9 @@ KINDS = ("transcriptions", "solvers", "problems", "transforms")
 BUILTINS: dict[str, dict[str, str]] = {
     "transcriptions": {
         "lg": "transcriptions.lg:LG",
+        "lgr": "transcriptions.lgr:LGR",
+        "trapezoidal": "transcriptions.trapezoidal:Trapezoidal",
+        "hermite-simpson": "transcriptions.hermite_simpson:HermiteSimpson",
     },
     "solvers": {
         "ipopt": "solvers.ipopt:Ipopt",

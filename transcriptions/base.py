@@ -22,7 +22,9 @@ Hooks a subclass provides, in the order the front end uses them:
 
 1. ``scheme(n)`` -> :class:`Scheme` for an interval with ``n`` nodes;
 2. (optional) ``default_nodes`` and ``min_nodes`` class attributes;
-3. (optional) ``costates(layout, lam_defect)`` -> costate estimates at the points.
+3. (optional) ``costates(layout, lam_defect, h)`` -> costate estimates at the
+   points from the multipliers of the physical defects ``A X - (h/2) B F``
+   (:func:`transcriptions.costates.collocation_costates` is the shared mapping).
 """
 
 from __future__ import annotations
@@ -353,7 +355,7 @@ class Transcription:
         g_parts = [ca.reshape(defects, -1, 1)]
         lbg = [np.zeros(nx * nd_total)]
         ubg = [np.zeros(nx * nd_total)]
-        gsc = [np.ones(nx * nd_total)]
+        gsc = [np.tile(sx, nd_total)]      # scaled defect = physical defect / x_scale
         row = nx * nd_total
         defect_rows = np.arange(row).reshape(nd_total, nx).T
 
@@ -502,6 +504,11 @@ class TranscribedProblem:
         if lam_g is not None:
             sol.extras["lam_path"] = lam_g[lay.path_rows].T.copy() if lay.path_rows.size else np.zeros((len(lay.colloc), 0))
             sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
+            # mu(t) of the augmented Hamiltonian L + lam^T f + mu^T c at the collocation points:
+            # the NLP multiplier over the physical quadrature weight (dt of that point)
+            dt_w = (tf - t0) * 0.5 * self.quadrature
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sol.extras["path_multipliers"] = sol.extras["lam_path"] / dt_w[:, None]
         sol.attach(model)
         return sol
 

@@ -10,13 +10,21 @@ Gauss quadrature of the dynamics::
     X_end = X_0 + (h/2) sum_k w_k f(X_k, U_k, t_k)
 
 Controls live at the LG points only; the running cost uses the LG weights.
+
+Costates follow the Gauss pseudospectral covector mapping (Benson et al.
+2006), including the initial and final costates, which are no collocation
+points: ``lambda_k = -(nu_k / w_k + nu_F)``, ``lambda(t_f) = -nu_F``,
+``lambda(t_0) = sum_k D_k0 nu_k - nu_F`` (``nu`` the multipliers of the
+collocation defects, ``nu_F`` of the quadrature row, signs as in
+:mod:`transcriptions.costates`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Scheme, Transcription
+from .base import Layout, Scheme, Transcription
+from .costates import collocation_costates
 from .nodes import differentiation_matrix_at, legendre_gauss
 
 
@@ -49,3 +57,6 @@ class LG(Transcription):
 
     def scheme(self, n: int) -> Scheme:
         return lg_scheme(n)
+
+    def costates(self, layout: Layout, lam_defect: np.ndarray, h: np.ndarray) -> np.ndarray:
+        return collocation_costates(layout, lam_defect)

@@ -1,0 +1,93 @@
+"""Problems with known solutions for the transcription tests and benchmarks.
+
+* :class:`LinearQuadratic` -- x' = u, J = 1/2 int_0^1 x^2 + u^2, x(0) = 1:
+  x = cosh(1-t)/cosh(1), u = -sinh(1-t)/cosh(1), lambda = sinh(1-t)/cosh(1),
+  J = tanh(1)/2 (Hamiltonian H = 1/2 (x^2 + u^2) + lambda u).
+* :class:`Brachistochrone` -- benchmark-problems.md 2a: to (2, 2), g = 9.8,
+  tf = 0.824759143157 (cycloid), Lagrange form J = int 1 dt so that the
+  Hamiltonian of this autonomous free-final-time problem is 0.
+* :class:`BrysonDenham` -- l = 1/9, J = 4 exactly (state constraint x <= l).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+import ocp
+
+
+class LinearQuadratic(ocp.OptimalControlProblem):
+    """x' = u, J = 1/2 int x^2 + u^2, x(0) = 1, tf = 1."""
+
+    name = "lq"
+    states = [ocp.Variable("x")]
+    controls = [ocp.Variable("u")]
+    initial = {"x": 1.0}
+    t0, tf = 0.0, 1.0
+    J = math.tanh(1.0) / 2.0
+
+    def dynamics(self, x, u, t, p):
+        return u[0]
+
+    def running_cost(self, x, u, t, p):
+        return 0.5 * (x[0] ** 2 + u[0] ** 2)
+
+    @staticmethod
+    def exact(t):
+        t = np.asarray(t, float)
+        c = math.cosh(1.0)
+        return {"x": np.cosh(1 - t) / c, "u": -np.sinh(1 - t) / c, "lam": np.sinh(1 - t) / c}
+
+
+BRACH_PHI = 2.412011143914
+BRACH_K = 1.145834075064
+BRACH_TF = 0.824759143157
+
+
+class Brachistochrone(ocp.OptimalControlProblem):
+    """Brachistochrone to (2, 2) with y downward, g = 9.8, minimum time (Lagrange form)."""
+
+    name = "brachistochrone"
+    g = 9.8
+    states = [ocp.Variable("x", 0, 20), ocp.Variable("y", 0, 20), ocp.Variable("v", 0, 20)]
+    controls = [ocp.Variable("theta", 0, math.pi, guess=1.0)]
+    initial = {"x": 0.0, "y": 0.0, "v": 0.0}
+    final = {"x": 2.0, "y": 2.0}
+    tf = ocp.FreeTime(lower=0.1, upper=10.0, guess=1.0)
+    J = BRACH_TF
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(x[2] * ca.sin(u[0]), x[2] * ca.cos(u[0]), self.g * ca.cos(u[0]))
+
+    def running_cost(self, x, u, t, p):
+        return 1.0
+
+    @staticmethod
+    def exact(t):
+        """Cycloid x = k(phi - sin phi), y = k(1 - cos phi), phi = t sqrt(g/k)."""
+        t = np.asarray(t, float)
+        phi = t * math.sqrt(9.8 / BRACH_K)
+        return {"x": BRACH_K * (phi - np.sin(phi)), "y": BRACH_K * (1 - np.cos(phi)),
+                "v": 9.8 * t * 0 + np.sqrt(2 * 9.8 * BRACH_K * (1 - np.cos(phi)))}
+
+
+class BrysonDenham(ocp.OptimalControlProblem):
+    """Bryson-Denham with l = 1/9: J* = 4 (Bryson & Ho 3.11)."""
+
+    name = "bryson-denham"
+    l = 1.0 / 9.0
+    states = [ocp.Variable("x", -10, 1.0 / 9.0), ocp.Variable("v", -10, 10)]
+    controls = [ocp.Variable("u", -20, 20)]
+    initial = {"x": 0.0, "v": 1.0}
+    final = {"x": 0.0, "v": -1.0}
+    t0, tf = 0.0, 1.0
+    J = 4.0
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(x[1], u[0])
+
+    def running_cost(self, x, u, t, p):
+        return 0.5 * u[0] ** 2
