@@ -7,6 +7,8 @@
   tf = 0.824759143157 (cycloid), Lagrange form J = int 1 dt so that the
   Hamiltonian of this autonomous free-final-time problem is 0.
 * :class:`BrysonDenham` -- l = 1/9, J = 4 exactly (state constraint x <= l).
+* :class:`LinearQuadraticBounded` -- the LQ problem with the path constraint
+  u >= -1/2: constrained arc [0, t1], analytic path multiplier mu(t).
 """
 
 from __future__ import annotations
@@ -67,11 +69,22 @@ class Brachistochrone(ocp.OptimalControlProblem):
 
     @staticmethod
     def exact(t):
-        """Cycloid x = k(phi - sin phi), y = k(1 - cos phi), phi = t sqrt(g/k)."""
+        """Cycloid x = k(phi - sin phi), y = k(1 - cos phi), phi = t sqrt(g/k), theta = phi/2.
+
+        Costates of H = 1 + lam^T f (H = 0): lam_x = -sin(theta_f)/v_f,
+        lam_y = -cos(theta_f)/v_f (constant, from H = H_theta = 0 at tf where
+        lam_v = 0) and lam_v = -sin(theta_f - theta)/(g sin theta_f).
+        """
+        g = 9.8
         t = np.asarray(t, float)
-        phi = t * math.sqrt(9.8 / BRACH_K)
+        phi = t * math.sqrt(g / BRACH_K)
+        thf = BRACH_PHI / 2.0
+        vf = 2.0 * math.sqrt(g * BRACH_K) * math.sin(thf)
+        one = np.ones_like(t)
         return {"x": BRACH_K * (phi - np.sin(phi)), "y": BRACH_K * (1 - np.cos(phi)),
-                "v": 9.8 * t * 0 + np.sqrt(2 * 9.8 * BRACH_K * (1 - np.cos(phi)))}
+                "v": 2.0 * math.sqrt(g * BRACH_K) * np.sin(phi / 2), "theta": phi / 2,
+                "lam_x": -math.sin(thf) / vf * one, "lam_y": -math.cos(thf) / vf * one,
+                "lam_v": -np.sin(thf - phi / 2) / (g * math.sin(thf))}
 
 
 class BrysonDenham(ocp.OptimalControlProblem):
@@ -91,3 +104,39 @@ class BrysonDenham(ocp.OptimalControlProblem):
 
     def running_cost(self, x, u, t, p):
         return 0.5 * u[0] ** 2
+
+
+def _lqb_arc():
+    from scipy.optimize import brentq
+
+    t1 = brentq(lambda s: math.tanh(1 - s) - 0.5 / (1 - 0.5 * s), 0.0, 0.9, xtol=1e-15)
+    return t1, 0.5 / math.sinh(1 - t1)
+
+
+class LinearQuadraticBounded(LinearQuadratic):
+    """x' = u, J = 1/2 int x^2 + u^2, x(0) = 1, tf = 1, path constraint u >= -1/2.
+
+    On [0, t1] (tanh(1 - t1) = 1/2 / (1 - t1/2), t1 = 0.31629) u = -1/2 and
+    x = 1 - t/2; on [t1, 1] x = A cosh(1-t), u = -A sinh(1-t) = -lambda,
+    A = 1/2 / sinh(1 - t1).  With H = L + lambda u + mu u, H_u = 0 gives the
+    multiplier mu = -(lambda + u) = -((t1 - t) - (t1^2 - t^2)/4) <= 0 on the
+    arc (lambda' = -x, lambda(t1) = 1/2), 0 after it.
+    """
+
+    name = "lq-bounded"
+    t1, A = _lqb_arc()
+    J = 0.5 * (t1 - t1 ** 2 / 2 + t1 ** 3 / 12) + 0.125 * t1 + 0.25 * A ** 2 * math.sinh(2 * (1 - t1))
+
+    def path_constraints(self, x, u, t, p):
+        return [(u[0], -0.5, math.inf)]
+
+    @classmethod
+    def exact(cls, t):
+        t = np.asarray(t, float)
+        t1, A = cls.t1, cls.A
+        on = t <= t1
+        x = np.where(on, 1 - 0.5 * t, A * np.cosh(1 - t))
+        lam = np.where(on, 0.5 + (t1 - t) - 0.25 * (t1 ** 2 - t ** 2), A * np.sinh(1 - t))
+        u = np.where(on, -0.5, -A * np.sinh(1 - t))
+        mu = np.where(on, -((t1 - t) - 0.25 * (t1 ** 2 - t ** 2)), 0.0)
+        return {"x": x, "u": u, "lam": lam, "mu": mu}
