@@ -255,7 +255,14 @@ class Solution:
         return self.verification
 
     def hamiltonian(self) -> np.ndarray | None:
-        """The Hamiltonian L + lambda^T f at the collocation points (None without costates)."""
+        """The Hamiltonian L + lambda^T f at the collocation points (None without costates).
+
+        At :attr:`t_controls`.  For a time-invariant problem H is constant;
+        with a free final time it equals ``-dPhi/dtf``: 0 for a Lagrange-form
+        minimum-time problem (``J = int 1 dt``), -1 for ``terminal_cost = tf``.
+        Path-constraint terms ``mu^T c`` vanish by complementarity
+        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points).
+        """
         if self.costate_values is None or self._model is None:
             return None
         from .model import hamiltonian_function

@@ -4,7 +4,7 @@
   x = cosh(1-t)/cosh(1), u = -sinh(1-t)/cosh(1), lambda = sinh(1-t)/cosh(1),
   J = tanh(1)/2 (Hamiltonian H = 1/2 (x^2 + u^2) + lambda u).
 * :class:`Brachistochrone` -- benchmark-problems.md 2a: to (2, 2), g = 9.8,
-  tf = 0.824759143157 (cycloid), Lagrange form J = int 1 dt so that the
+  tf = 0.8247591431566251 (cycloid), Lagrange form J = int 1 dt so that the
   Hamiltonian of this autonomous free-final-time problem is 0.
 * :class:`BrysonDenham` -- l = 1/9, J = 4 exactly (state constraint x <= l).
 * :class:`LinearQuadraticBounded` -- the LQ problem with the path constraint
@@ -44,9 +44,10 @@ class LinearQuadratic(ocp.OptimalControlProblem):
         return {"x": np.cosh(1 - t) / c, "u": -np.sinh(1 - t) / c, "lam": np.sinh(1 - t) / c}
 
 
-BRACH_PHI = 2.412011143914
-BRACH_K = 1.145834075064
-BRACH_TF = 0.824759143157
+# (phi - sin phi)/(1 - cos phi) = 1, k = 2/(1 - cos phi), tf = phi sqrt(k/g), 30 digits (mpmath)
+BRACH_PHI = 2.412011143913525
+BRACH_K = 1.145834075063501
+BRACH_TF = 0.8247591431566251
 
 
 class Brachistochrone(ocp.OptimalControlProblem):
