@@ -88,6 +88,18 @@ class Brachistochrone(ocp.OptimalControlProblem):
                 "lam_v": -np.sin(thf - phi / 2) / (g * math.sin(thf))}
 
 
+class BrachistochroneLooseBounds(Brachistochrone):
+    """The brachistochrone with bounds that stay inactive (|x|, |y|, |v| <= 20).
+
+    The benchmark's x, y, v >= 0 are nearly active at the first nodes (x ~ t^3),
+    where the interior-point barrier leaves bound multipliers of ~mu / x that
+    perturb the costate estimates (1.7e-7 for lambda_x with LG N = 20); with
+    these bounds the estimates are at rounding level.
+    """
+
+    states = [ocp.Variable("x", -20, 20), ocp.Variable("y", -20, 20), ocp.Variable("v", -20, 20)]
+
+
 class BrysonDenham(ocp.OptimalControlProblem):
     """Bryson-Denham with l = 1/9: J* = 4 (Bryson & Ho 3.11)."""
 

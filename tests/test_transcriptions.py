@@ -19,6 +19,7 @@ from ocp.errors import MethodOptionError
 
 from _transcription_problems import (
     Brachistochrone,
+    BrachistochroneLooseBounds,
     BrysonDenham,
     LinearQuadratic,
     LinearQuadraticBounded,
@@ -179,6 +180,16 @@ def test_brachistochrone_costates_hamiltonian(tr, nodes, tol_t, tol_lam, tol_h):
         assert np.abs(s.costates[k] - ex["lam_" + k]).max() < tol_lam, k
     # autonomous, free final time, J = int 1 dt: H = 0 along the solution
     assert np.abs(s.hamiltonian()).max() < tol_h
+
+
+@pytest.mark.parametrize("tr", ["lg", "lgr"])
+def test_pseudospectral_costates_spectral(tr):
+    """Benson / Garg mappings incl. lambda(t0), lambda(tf) at rounding level once the NLP is."""
+    s = _solve(BrachistochroneLooseBounds(), tr, 20)
+    ex = Brachistochrone.exact(s.t)
+    for k in ("x", "y", "v"):
+        assert np.abs(s.costates[k] - ex["lam_" + k]).max() < 1e-10, k
+    assert abs(s.costates["v"][0] + 1.0 / 9.8) < 1e-10 and abs(s.costates["v"][-1]) < 1e-10
 
 
 @pytest.mark.parametrize("tr,nodes,tol", [
