@@ -387,13 +387,7 @@ class ExactPenaltyConversion(Transform):
                                        guess=_solution_guess(first) if self.warm_start else None)
         return new, _inverse_data(problem, new, record)
 
-    def invert(self, solution, inverse_data):
-        if inverse_data["case"] == 1:
-            out = derived_solution(solution)
-            out.transforms.insert(0, {**inverse_data["record"], "converted": []})
-            return out
-        out = _invert_penalised(solution, inverse_data, inverse_data["record"])
-        return attach_original(out, inverse_data["problem"])
+    invert = TerminalConstraintConversion.invert
 
 
 def _solution_guess(sol) -> dict:
