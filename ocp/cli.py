@@ -46,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
     sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
+    from .bench.command import add_parser as _add_bench_parser
+
+    _add_bench_parser(sub)
     return p
 
 
@@ -179,6 +182,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "solve":
             return cmd_solve(args)
+        if args.command == "bench":
+            from .bench.command import cmd_bench
+
+            return cmd_bench(args)
         return cmd_list(args)
     except OcpError as exc:
         sys.stderr.write(f"ocp: error: {exc}\n")

@@ -1,0 +1,61 @@
+"""``ocp bench``: problems x transcriptions x solvers x meshes, one subprocess per case.
+
+Python use::
+
+    from ocp.bench import Selection, run_bench
+    res = run_bench(Selection(problems=["quadrotor"], nodes=[10, 20]), out="bench-out", jobs=2)
+    res["cases"][0]["objective_error"]
+
+Modules: :mod:`~ocp.bench.cases` (selection, profiles, product),
+:mod:`~ocp.bench.worker` (one case in one process), :mod:`~ocp.bench.runner`
+(sequential / ``jobs`` / Dask execution with time limits),
+:mod:`~ocp.bench.report` (JSON, CSV, markdown, figures),
+:mod:`~ocp.bench.compare` (``--compare``), :mod:`~ocp.bench.command` (the CLI).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from .cases import PROFILES, Profile, Selection, build_cases, case_id, case_key, selection_from_profile
+from .compare import Finding, compare
+from .runner import run_case, run_cases
+
+
+def run_bench(selection: Selection, out: str | None = "bench-out", timeout: float = 120.0,
+              jobs: int = 1, scheduler: Any = None, progress: bool = False,
+              figures: bool = True, options: dict | None = None) -> dict:
+    """Build the cases of ``selection``, run them, and write the outputs into ``out``.
+
+    Returns a dict with ``meta``, ``cases`` (results), ``skipped``, ``notes`` and
+    ``files`` (name -> path; empty when ``out`` is None).
+    """
+    from .report import make_meta, write_all
+
+    t0 = time.time()
+    cases, skipped, notes = build_cases(selection)
+    results = run_cases(cases, timeout=timeout, jobs=jobs, scheduler=scheduler, progress=progress)
+    opts = {"problems": selection.problems, "transcriptions": selection.transcriptions,
+            "solvers": selection.solvers, "nodes": list(selection.nodes),
+            "intervals": list(selection.intervals), "params": selection.params,
+            "solver_options": selection.options, "timeout_s": timeout, "jobs": jobs,
+            "scheduler": _scheduler_label(scheduler),
+            **(options or {})}
+    meta = make_meta(opts, t0, time.time())
+    meta["notes"] = notes
+    files = write_all(out, meta, results, skipped, figures=figures) if out is not None else {}
+    return {"meta": meta, "cases": results, "skipped": skipped, "notes": notes, "files": files}
+
+
+def _scheduler_label(scheduler: Any) -> str | None:
+    if scheduler is None:
+        return None
+    if isinstance(scheduler, str):
+        return scheduler
+    addr = getattr(getattr(scheduler, "scheduler", None), "address", None)
+    return f"dask client {addr}" if addr else type(scheduler).__name__
+
+
+__all__ = ["PROFILES", "Profile", "Selection", "build_cases", "case_id", "case_key",
+           "selection_from_profile", "Finding", "compare", "run_case", "run_cases", "run_bench"]

@@ -1,0 +1,251 @@
+"""Benchmark cases: selection, profiles, and the cartesian product.
+
+A case is one solve: a problem (with its settings), a transcription, a solver,
+nodes per interval and a number of intervals.  Cases are plain JSON-able
+dicts so they travel unchanged to a subprocess, a parallel worker or a Dask
+cluster.  Everything is discovered through :mod:`ocp.registry`, so a new
+transcription, backend or problem (built-in or plugin) joins the suite without
+touching this module.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+from .. import registry
+from ..errors import MethodOptionError, UnknownNameError
+
+#: The problems of the quick (CI) profile; names not registered (yet) are left out.
+QUICK_PROBLEMS = ("brachistochrone", "bryson-denham", "double-integrator", "quadrotor")
+
+#: The solvers of the quick profile (the reference backend); others join in ``full``.
+QUICK_SOLVERS = ("ipopt",)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A named case selection (``--profile``).
+
+    ``problems``/``transcriptions``/``solvers`` of ``None`` mean "everything
+    registered that loads"; ``nodes``/``intervals`` entries of ``None`` mean
+    "the problem's recommended default".
+    """
+
+    name: str
+    problems: tuple[str, ...] | None
+    transcriptions: tuple[str, ...] | None
+    solvers: tuple[str, ...] | None
+    nodes: tuple[int | None, ...]
+    intervals: tuple[int | None, ...] = (None,)
+    timeout: float = 120.0
+    description: str = ""
+
+
+PROFILES: dict[str, Profile] = {
+    "quick": Profile(
+        "quick", QUICK_PROBLEMS, None, QUICK_SOLVERS, (10, 20, 40), (None,), 60.0,
+        "CI set: brachistochrone, bryson-denham, double-integrator, quadrotor (those registered) "
+        "x every transcription x ipopt x nodes 10, 20, 40 (intervals: the problem's default)",
+    ),
+    "full": Profile(
+        "full", None, None, None, (None, 5, 10, 20, 40), (None,), 300.0,
+        "every registered problem x every transcription x every solver x "
+        "{the problem's default method, nodes 5, 10, 20, 40 per interval}",
+    ),
+}
+
+
+@dataclass
+class Selection:
+    """What the user asked for (resolved against the registry by :func:`build_cases`)."""
+
+    problems: Sequence[str] | None = None
+    transcriptions: Sequence[str] | None = None
+    solvers: Sequence[str] | None = None
+    nodes: Sequence[int | None] = (None,)
+    intervals: Sequence[int | None] = (None,)
+    params: dict[str, dict[str, Any]] = field(default_factory=dict)   # problem -> settings
+    options: dict[str, Any] = field(default_factory=dict)             # solver options
+    strict: bool = False   # unknown names raise instead of being skipped with a note
+
+
+def parse_list(text: str | None) -> list[str] | None:
+    """``"a,b, c"`` -> ``["a", "b", "c"]``; ``None``/empty -> ``None``."""
+    if text is None:
+        return None
+    items = [t.strip() for t in str(text).split(",") if t.strip()]
+    return items or None
+
+
+def parse_int_list(text: str | None, what: str) -> list[int | None] | None:
+    """``"10,20,default"`` -> ``[10, 20, None]`` (``default``: the problem's own choice)."""
+    items = parse_list(text)
+    if items is None:
+        return None
+    out: list[int | None] = []
+    for it in items:
+        if it.lower() in ("default", "auto"):
+            out.append(None)
+            continue
+        try:
+            v = int(it)
+        except ValueError:
+            raise MethodOptionError(f"--{what} expects whole numbers separated by commas "
+                                    f"(or 'default'), got {it!r}") from None
+        if v < 1:
+            raise MethodOptionError(f"--{what} values must be >= 1, got {v}")
+        out.append(v)
+    return out
+
+
+def _target(obj: Any) -> str | None:
+    """``module:qualname`` of an importable class (so a worker can import it without the registry)."""
+    mod = getattr(obj, "__module__", None)
+    qn = getattr(obj, "__qualname__", None)
+    if not mod or not qn or "<locals>" in qn:
+        return None
+    return f"{mod}:{qn}"
+
+
+def _pick(kind: str, names: Sequence[str] | None, strict: bool, notes: list[str]) -> list[str]:
+    avail = registry.available(kind)
+    if names is None:
+        return avail
+    out = []
+    for n in names:
+        if n in avail:
+            out.append(n)
+        elif strict:
+            registry.get(kind, n)  # raises UnknownNameError naming the available ones
+            raise UnknownNameError(f"{kind[:-1]} {n!r} does not load")
+        else:
+            notes.append(f"{kind[:-1]} {n!r} is not registered (or does not load): left out")
+    return out
+
+
+def incompatibility(problem_cls: Any, transcription_cls: Any, solver_cls: Any,
+                    nodes: int | None) -> str | None:
+    """Why a combination cannot run, or ``None`` if it can.
+
+    Checked, all from class attributes, so new entries opt in without code here:
+
+    * ``nodes`` below the transcription's ``min_nodes``;
+    * a solver whose ``problem_classes`` (if declared) does not contain ``"nlp"``;
+    * a problem's ``bench_exclude = {"transcriptions": [...], "solvers": [...]}``;
+    * a transcription or solver with a ``supports(problem_cls) -> bool`` classmethod
+      that returns False.
+    """
+    tname = getattr(transcription_cls, "name", "?")
+    sname = getattr(solver_cls, "name", "?")
+    mn = getattr(transcription_cls, "min_nodes", 1)
+    if nodes is not None and isinstance(mn, int) and nodes < mn:
+        return f"transcription {tname!r} needs nodes >= {mn}"
+    classes = getattr(solver_cls, "problem_classes", None)
+    if classes is not None and "nlp" not in classes:
+        return f"solver {sname!r} solves only {', '.join(classes)} (not general NLPs)"
+    excl = getattr(problem_cls, "bench_exclude", None) or {}
+    if tname in excl.get("transcriptions", ()):
+        return f"problem excludes transcription {tname!r}"
+    if sname in excl.get("solvers", ()):
+        return f"problem excludes solver {sname!r}"
+    for obj, label in ((transcription_cls, "transcription"), (solver_cls, "solver")):
+        sup = getattr(obj, "supports", None)
+        if callable(sup):
+            try:
+                ok = sup(problem_cls)
+            except Exception as exc:  # noqa: BLE001 - a broken hook skips the case, with the reason
+                return f"{label} {getattr(obj, 'name', obj)!r}.supports raised {type(exc).__name__}: {exc}"
+            if not ok:
+                return f"{label} {getattr(obj, 'name', obj)!r} does not support this problem"
+    return None
+
+
+def case_id(case: dict) -> str:
+    """A short stable label, e.g. ``quadrotor/lg/ipopt/n20xk1``."""
+    n = case["nodes"] if case["nodes"] is not None else "def"
+    k = case["intervals"] if case["intervals"] is not None else "def"
+    label = f"{case['problem']}/{case['transcription']}/{case['solver']}/n{n}xk{k}"
+    if case.get("params"):
+        label += "[" + ",".join(f"{a}={b}" for a, b in sorted(case["params"].items())) + "]"
+    return label
+
+
+def case_key(case: dict) -> str:
+    """The identity of a case across runs (for ``--compare``)."""
+    return json.dumps([case["problem"], case["transcription"], case["solver"], case["nodes"],
+                       case["intervals"], case.get("params") or {}, case.get("options") or {}],
+                      sort_keys=True, default=str)
+
+
+def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
+    """The cartesian product of a selection.
+
+    Returns
+    -------
+    cases : list of dict
+        Runnable cases (JSON-able).
+    skipped : list of dict
+        ``{"case": ..., "reason": ...}`` for combinations an entry cannot do.
+    notes : list of str
+        Names that were asked for but are not registered.
+    """
+    notes: list[str] = []
+    problems = _pick("problems", sel.problems, sel.strict, notes)
+    transcriptions = _pick("transcriptions", sel.transcriptions, sel.strict, notes)
+    solvers = _pick("solvers", sel.solvers, sel.strict, notes)
+    nodes = list(dict.fromkeys(sel.nodes or [None]))
+    intervals = list(dict.fromkeys(sel.intervals or [None]))
+    cases, skipped = [], []
+    syspath = [p for p in sys.path if p]
+    for pname, tname, sname in itertools.product(problems, transcriptions, solvers):
+        pcls = registry.get("problems", pname)
+        tcls = registry.get("transcriptions", tname)
+        scls = registry.get("solvers", sname)
+        dm = getattr(pcls, "default_method", None)
+        seen = set()
+        for n, k in itertools.product(nodes, intervals):
+            # "default" resolves to the problem's recommended method (nodes and intervals).
+            n_eff = n if n is not None else (getattr(dm, "nodes", None) if dm is not None else None)
+            k_eff = k if k is not None else (getattr(dm, "intervals", None) if dm is not None else None)
+            if n_eff is None:
+                n_eff = getattr(tcls, "default_nodes", None)
+            k_eff = int(k_eff) if k_eff is not None else 1
+            if (n_eff, k_eff) in seen:
+                continue
+            seen.add((n_eff, k_eff))
+            case = {
+                "problem": pname, "transcription": tname, "solver": sname,
+                "nodes": n_eff, "intervals": k_eff,
+                "params": dict(sel.params.get(pname, {})), "options": dict(sel.options),
+                "targets": {"problem": _target(pcls), "transcription": _target(tcls),
+                            "solver": _target(scls)},
+                "sys_path": syspath,
+            }
+            case["id"] = case_id(case)
+            why = incompatibility(pcls, tcls, scls, n_eff)
+            if why:
+                skipped.append({"case": case, "reason": why})
+            else:
+                cases.append(case)
+    return cases, skipped, notes
+
+
+def selection_from_profile(name: str, **overrides: Any) -> Selection:
+    """A :class:`Selection` from a profile, with explicit arguments overriding its fields."""
+    if name not in PROFILES:
+        raise MethodOptionError(f"unknown bench profile {name!r}; profiles are: {', '.join(PROFILES)}")
+    p = PROFILES[name]
+    sel = Selection(problems=p.problems, transcriptions=p.transcriptions, solvers=p.solvers,
+                    nodes=p.nodes, intervals=p.intervals)
+    for k, v in overrides.items():
+        if v is not None:
+            setattr(sel, k, v)
+    return sel
+
+
+def unique(items: Iterable[Any]) -> list[Any]:
+    return list(dict.fromkeys(items))

@@ -1,0 +1,175 @@
+"""The ``ocp bench`` subcommand (parser and handler), hooked into :mod:`ocp.cli`.
+
+::
+
+    ocp bench [--profile quick|full] [--problems a,b] [--transcriptions lg,...]
+              [--solvers ipopt,...] [--nodes 10,20,40|default] [--intervals 1,4]
+              [--param PROBLEM.NAME=VALUE ...] [--option NAME=VALUE ...]
+              [--timeout S] [--jobs N | --scheduler ADDRESS] [--out DIR]
+              [--compare OLD.json [--against NEW.json]] [--slower-ratio R]
+              [--accuracy-ratio R] [--fail-on-regression] [--list] [--no-figures] [--quiet]
+
+Exit status: 0, or 1 with ``--fail-on-regression`` when ``--compare`` found a
+regression; 2 for a usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from .cases import PROFILES, Selection, parse_int_list, parse_list
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``bench`` to the ``ocp`` subparsers."""
+    b = sub.add_parser("bench", help="benchmark problems x transcriptions x solvers x meshes",
+                       description="Run a benchmark sweep, one subprocess per case.")
+    b.add_argument("--profile", choices=sorted(PROFILES), default=None,
+                   help="a predefined selection: " + "; ".join(
+                       f"{p.name}: {p.description}" for p in PROFILES.values()))
+    b.add_argument("--problems", help="comma-separated problem names (default: all registered)")
+    b.add_argument("--transcriptions", help="comma-separated transcription names (default: all)")
+    b.add_argument("--solvers", help="comma-separated solver names (default: all)")
+    b.add_argument("--nodes", help="nodes per interval, comma-separated; 'default' = the problem's")
+    b.add_argument("--intervals", help="mesh intervals, comma-separated; 'default' = the problem's")
+    b.add_argument("--param", action="append", default=[], metavar="PROBLEM.NAME=VALUE",
+                   help="problem setting, repeatable (e.g. quadrotor.omega_max=800)")
+    b.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                   help="solver option for every case, repeatable (e.g. tol=1e-10)")
+    b.add_argument("--timeout", type=float, default=None, help="per-case time limit in seconds")
+    b.add_argument("--jobs", "-j", type=int, default=1, help="parallel local worker processes")
+    b.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the cases on an existing Dask distributed cluster (tcp://host:8786)")
+    b.add_argument("--out", default="bench-out", metavar="DIR", help="output directory (bench-out/)")
+    b.add_argument("--compare", metavar="OLD.json", help="report what got slower or less accurate")
+    b.add_argument("--against", metavar="NEW.json",
+                   help="with --compare: compare two saved runs without running anything")
+    b.add_argument("--slower-ratio", type=float, default=1.5,
+                   help="wall-time ratio above which a case counts as slower (1.5)")
+    b.add_argument("--accuracy-ratio", type=float, default=10.0,
+                   help="objective-error growth factor above which a case counts as less accurate (10)")
+    b.add_argument("--fail-on-regression", action="store_true",
+                   help="exit 1 when --compare finds a regression")
+    b.add_argument("--list", action="store_true", help="print the cases (and skips) without running")
+    b.add_argument("--no-figures", action="store_true", help="skip the matplotlib figures")
+    b.add_argument("--quiet", "-q", action="store_true", help="no progress bar or tables")
+    return b
+
+
+def _params(items: list[str]) -> dict[str, dict[str, Any]]:
+    from ..errors import MethodOptionError
+    from ..params import _literal
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        head, eq, value = item.partition("=")
+        prob, dot, name = head.partition(".")
+        if not eq or not dot or not prob.strip() or not name.strip():
+            raise MethodOptionError(f"--param expects PROBLEM.NAME=VALUE, got {item!r}")
+        out.setdefault(prob.strip(), {})[name.strip()] = _literal(value)
+    return out
+
+
+def selection_from_args(args: argparse.Namespace) -> tuple[Selection, float]:
+    from ..cli import _options
+
+    prof = PROFILES[args.profile] if args.profile else None
+    sel = Selection(
+        problems=parse_list(args.problems) or (list(prof.problems) if prof and prof.problems else None),
+        transcriptions=parse_list(args.transcriptions) or (
+            list(prof.transcriptions) if prof and prof.transcriptions else None),
+        solvers=parse_list(args.solvers) or (list(prof.solvers) if prof and prof.solvers else None),
+        nodes=parse_int_list(args.nodes, "nodes") or (list(prof.nodes) if prof else [None]),
+        intervals=parse_int_list(args.intervals, "intervals") or (list(prof.intervals) if prof else [None]),
+        params=_params(args.param), options=_options(args.option),
+        strict=prof is None and bool(args.problems or args.transcriptions or args.solvers),
+    )
+    timeout = args.timeout if args.timeout is not None else (prof.timeout if prof else 120.0)
+    return sel, timeout
+
+
+def _print_compare(findings, console) -> None:
+    from .compare import REGRESSIONS
+
+    if not findings:
+        console.print("compare: no case got slower, less accurate or stopped succeeding")
+        return
+    reg = [f for f in findings if f.kind in REGRESSIONS]
+    console.print(f"compare: {len(reg)} regression(s), {len(findings) - len(reg)} other change(s)")
+    for f in findings:
+        console.print(("  [red]" if f.kind in REGRESSIONS else "  [green]") + f.line() + "[/]",
+                      highlight=False)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from . import run_bench
+    from .cases import build_cases
+    from .compare import REGRESSIONS, compare
+    from .report import load_json
+
+    console = Console(stderr=False, width=200)
+    if args.against and not args.compare:
+        from ..errors import MethodOptionError
+
+        raise MethodOptionError("--against NEW.json goes with --compare OLD.json")
+    if args.compare and args.against:
+        old, new = load_json(args.compare), load_json(args.against)
+        findings = compare(old["cases"], new["cases"], args.slower_ratio, args.accuracy_ratio)
+        _print_compare(findings, console)
+        return 1 if args.fail_on_regression and any(f.kind in REGRESSIONS for f in findings) else 0
+    old = load_json(args.compare) if args.compare else None   # fail early on a bad file
+    sel, timeout = selection_from_args(args)
+    if args.jobs < 1:
+        from ..errors import MethodOptionError
+
+        raise MethodOptionError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.list:
+        cases, skipped, notes = build_cases(sel)
+        for n in notes:
+            console.print(f"note: {n}")
+        for c in cases:
+            console.print(c["id"], highlight=False)
+        for s in skipped:
+            console.print(f"skip {s['case']['id']}: {s['reason']}", highlight=False)
+        console.print(f"{len(cases)} cases, {len(skipped)} skipped")
+        return 0
+    res = run_bench(sel, out=args.out, timeout=timeout, jobs=args.jobs, scheduler=args.scheduler,
+                    progress=not args.quiet, figures=not args.no_figures,
+                    options={"profile": args.profile})
+    for n in res["notes"]:
+        sys.stderr.write(f"ocp bench: note: {n}\n")
+    if not args.quiet:
+        from rich.table import Table
+
+        t = Table(title=f"ocp bench: {len(res['cases'])} cases, {len(res['skipped'])} skipped")
+        for col in ("case", "status", "objective", "rel. error", "iter", "wall s"):
+            t.add_column(col)
+        for c in res["cases"]:
+            err = c.get("objective_error")
+            t.add_row(c["id"], str(c.get("status")),
+                      "" if c.get("objective") is None else f"{c['objective']:.10g}",
+                      "" if err is None else f"{err:.2e}", str(c.get("iterations") or ""),
+                      "" if c.get("wall_time_s") is None else f"{c['wall_time_s']:.3f}")
+        console.print(t)
+        console.print("written: " + ", ".join(res["files"].values()), highlight=False)
+    rc = 0
+    if old is not None:
+        findings = compare(old["cases"], res["cases"], args.slower_ratio, args.accuracy_ratio)
+        _print_compare(findings, console)
+        if args.fail_on_regression and any(f.kind in REGRESSIONS for f in findings):
+            rc = 1
+    return rc
+
+
+def main(argv: list[str] | None = None) -> int:  # ``python -m ocp.bench.command``
+    from ..cli import main as cli_main
+
+    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""Execute benchmark cases: each in its own subprocess, with a time limit.
+
+Three ways, same results:
+
+* sequential (``jobs=1``): one worker process at a time;
+* ``jobs=N``: up to N worker processes at once on this machine;
+* ``scheduler=ADDRESS``: each case is a task on an existing Dask distributed
+  cluster; the task itself starts the worker subprocess on the Dask worker's
+  machine (so a hang or crash still costs only that case).
+
+:func:`run_case` is the unit of work in all three: it never raises for a bad
+case; it returns a result dict whose ``status`` is a solver status, or
+``"error"`` (the solve raised), ``"timeout"`` (killed at the limit) or
+``"crashed"`` (the process died without a result).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from typing import Any, Callable, Sequence
+
+#: Statuses the runner adds to the solver statuses.
+RUNNER_STATUSES = ("error", "timeout", "crashed")
+
+
+def _env(case: dict) -> dict:
+    env = dict(os.environ)
+    paths = [p for p in (case.get("sys_path") or []) + sys.path if p and os.path.isdir(p)]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _tail(path: str, n: int = 2000) -> str:
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - n))
+            return fh.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+
+
+def run_case(case: dict, timeout: float = 120.0, python: str | None = None,
+             keep_log: bool = False) -> dict:
+    """Run one case in a fresh ``python -m ocp.bench.worker`` process.
+
+    Parameters
+    ----------
+    case : dict
+        A case from :func:`ocp.bench.cases.build_cases`.
+    timeout : float
+        Seconds before the worker (and its process group) is killed.
+    python : str, optional
+        Interpreter (default: this one).
+    keep_log : bool
+        Keep the worker's full output in ``result["log"]`` (default: only the
+        tail, and only when the case failed).
+
+    Returns
+    -------
+    dict
+        The case fields plus the result fields (see :data:`ocp.bench.worker.RESULT_FIELDS`)
+        and ``process_time_s`` (the subprocess's wall time, imports included).
+    """
+    python = python or sys.executable
+    with tempfile.TemporaryDirectory(prefix="ocpbench-") as tmp:
+        cpath = os.path.join(tmp, "case.json")
+        rpath = os.path.join(tmp, "result.json")
+        lpath = os.path.join(tmp, "worker.log")
+        with open(cpath, "w") as fh:
+            json.dump(case, fh, default=str)
+        t0 = time.perf_counter()
+        with open(lpath, "wb") as log:
+            proc = subprocess.Popen([python, "-m", "ocp.bench.worker", cpath, rpath],
+                                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                    env=_env(case), start_new_session=True)
+            timed_out = False
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                timed_out = True
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)   # the worker's own group (it is its leader)
+                except ProcessLookupError:
+                    pass
+                proc.wait()
+        elapsed = time.perf_counter() - t0
+        result: dict[str, Any]
+        if timed_out:
+            result = {"status": "timeout", "success": False,
+                      "message": f"killed after the per-case limit of {timeout:g} s"}
+        elif os.path.exists(rpath):
+            with open(rpath) as fh:
+                result = json.load(fh)
+        else:
+            rc = proc.returncode
+            how = (f"signal {signal.Signals(-rc).name}" if rc is not None and rc < 0
+                   else f"exit status {rc}")
+            result = {"status": "crashed", "success": False,
+                      "message": f"worker process died ({how}) without writing a result"}
+            result["returncode"] = rc
+        if keep_log or result.get("status") in RUNNER_STATUSES:
+            result["log_tail"] = _tail(lpath)
+    out = {k: v for k, v in case.items() if k not in ("sys_path",)}
+    out.update(result)
+    out["process_time_s"] = elapsed
+    return out
+
+
+class _Progress:
+    """A rich progress bar with the running case(s) and their elapsed time."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.enabled = enabled and total > 0
+        self.running: dict[str, float] = {}
+        self.progress = None
+        if not self.enabled:
+            return
+        from rich.console import Console
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn,
+                                   TextColumn, TimeElapsedColumn)
+        from rich.text import Text
+
+        outer = self
+
+        class Current(ProgressColumn):
+            def render(self, task):  # noqa: D401 - rich hook
+                now = time.perf_counter()
+                if not outer.running:
+                    return Text("")
+                parts = [f"{cid} {now - t:5.1f}s" for cid, t in list(outer.running.items())[:3]]
+                more = len(outer.running) - 3
+                return Text(" | ".join(parts) + (f" (+{more})" if more > 0 else ""), style="cyan")
+
+        self.progress = Progress(TextColumn("[bold]ocp bench"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), TextColumn("{task.fields[tally]}"), Current(),
+                                 console=Console(stderr=True), refresh_per_second=4)
+        self.progress.start()
+        self.task = self.progress.add_task("cases", total=total, tally="")
+        self.tally: dict[str, int] = {}
+
+    def start(self, cid: str) -> None:
+        self.running[cid] = time.perf_counter()
+
+    def done(self, cid: str, status: str) -> None:
+        self.running.pop(cid, None)
+        if self.progress is not None:
+            self.tally[status] = self.tally.get(status, 0) + 1
+            tally = " ".join(f"{k}:{v}" for k, v in sorted(self.tally.items()))
+            self.progress.update(self.task, advance=1, tally=tally)
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+
+
+def run_cases(cases: Sequence[dict], timeout: float = 120.0, jobs: int = 1,
+              scheduler: str | Any | None = None, progress: bool = True,
+              on_result: Callable[[dict], None] | None = None) -> list[dict]:
+    """Run cases and return their results in the order of ``cases``.
+
+    Parameters
+    ----------
+    cases : sequence of dict
+    timeout : float
+        Per-case time limit in seconds.
+    jobs : int
+        Parallel local worker processes (ignored with ``scheduler``).
+    scheduler : str or distributed.Client, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``) or a Client.
+    progress : bool
+        Show the live progress bar (stderr).
+    on_result : callable, optional
+        Called with each result as it arrives.
+    """
+    cases = list(cases)
+    results: list[dict | None] = [None] * len(cases)
+    bar = _Progress(len(cases), progress)
+
+    def finish(i: int, r: dict) -> None:
+        results[i] = r
+        bar.done(cases[i]["id"], r.get("status", "?"))
+        if on_result is not None:
+            on_result(r)
+
+    try:
+        if scheduler is not None:
+            _run_dask(cases, timeout, scheduler, bar, finish)
+        elif jobs <= 1:
+            for i, c in enumerate(cases):
+                bar.start(c["id"])
+                finish(i, run_case(c, timeout))
+        else:
+            with ThreadPoolExecutor(max_workers=int(jobs)) as pool:
+                pending = {}
+                it = iter(enumerate(cases))
+                def submit_next() -> bool:
+                    try:
+                        i, c = next(it)
+                    except StopIteration:
+                        return False
+                    bar.start(c["id"])
+                    pending[pool.submit(run_case, c, timeout)] = i
+                    return True
+                for _ in range(int(jobs)):
+                    submit_next()
+                while pending:
+                    done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                    for f in done:
+                        finish(pending.pop(f), f.result())
+                        submit_next()
+    finally:
+        bar.close()
+    return [r for r in results if r is not None]
+
+
+def _run_dask(cases: list[dict], timeout: float, scheduler: Any, bar: _Progress,
+              finish: Callable[[int, dict], None]) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        from ..errors import SolverError
+
+        raise SolverError("--scheduler needs dask.distributed: pip install 'ocpkit[dask]' "
+                          f"(import failed: {exc})") from exc
+    own = not hasattr(scheduler, "submit")
+    client = Client(scheduler) if own else scheduler
+    try:
+        futures = {}
+        for i, c in enumerate(cases):
+            f = client.submit(run_case, c, timeout, key=f"ocpbench-{i}-{c['id']}", pure=False)
+            futures[f] = i
+            bar.start(c["id"])
+        for f in as_completed(list(futures)):
+            i = futures[f]
+            try:
+                r = f.result()
+            except Exception as exc:  # noqa: BLE001 - a lost Dask worker costs one case
+                r = {k: v for k, v in cases[i].items() if k != "sys_path"}
+                r.update({"status": "crashed", "success": False,
+                          "message": f"dask task failed: {type(exc).__name__}: {exc}"})
+            finish(i, r)
+    finally:
+        if own:
+            client.close()

@@ -1,0 +1,139 @@
+"""Run one benchmark case in this process: ``python -m ocp.bench.worker CASE.json RESULT.json``.
+
+The runner starts one such process per case (so a hang or a crash costs one
+case).  The result is written to ``RESULT.json`` atomically; a worker that
+dies before writing it is recorded by the runner as ``"crashed"``, one that
+overruns its time limit as ``"timeout"``.  A Python exception raised by the
+solve (a bad problem, a solver that cannot run) is caught here and recorded
+as status ``"error"`` with its message.  Solver output (IPOPT prints from C)
+goes to this process's stdout, which the runner captures into a log.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from typing import Any
+
+#: Result fields of every case (the CSV columns, in order, after the case fields).
+RESULT_FIELDS = (
+    "status", "success", "objective", "published_optimum", "objective_error", "within_tolerance",
+    "tolerance", "final_time", "published_final_time", "final_time_error", "terminal_error",
+    "max_path_violation", "propagation_error", "iterations", "wall_time_s", "solve_time_s",
+    "build_time_s", "n_variables", "n_constraints", "sense", "message",
+)
+
+
+def _import(target: str) -> Any:
+    mod, _, attr = target.partition(":")
+    obj = importlib.import_module(mod)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _resolve(kind: str, case: dict) -> Any:
+    """The class of a case entry: by its import target, else by registry name."""
+    from .. import registry
+
+    target = (case.get("targets") or {}).get(kind[:-1])
+    if target:
+        try:
+            return _import(target)
+        except Exception:  # noqa: BLE001 - fall back to the registry name
+            pass
+    return registry.get(kind, case[kind[:-1]])
+
+
+def _num(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def relative_error(value: float | None, reference: float | None) -> float | None:
+    """|value - reference| / |reference| (absolute error when the reference is 0)."""
+    if value is None or reference is None:
+        return None
+    d = abs(value - reference)
+    return d / abs(reference) if reference != 0 else d
+
+
+def run(case: dict) -> dict:
+    """Solve one case in-process and return its result dict (never raises)."""
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"status": "error", "success": False, "message": ""}
+    try:
+        import ocp
+        from ..solve import resolve_problem
+
+        pcls = _resolve("problems", case)
+        tcls = _resolve("transcriptions", case)
+        scls = _resolve("solvers", case)
+        problem = resolve_problem(pcls, **(case.get("params") or {}))
+        out["sense"] = getattr(problem, "sense", "min")
+        out["tolerance"] = _num(getattr(problem, "tolerance", None))
+        ref = _num(getattr(problem, "published_optimum", None))
+        ref_tf = _num(getattr(problem, "published_final_time", None))
+        out["published_optimum"] = ref
+        out["published_final_time"] = ref_tf
+        sol = ocp.solve(problem, transcription=tcls, nodes=case.get("nodes"),
+                        intervals=case.get("intervals"), solver=scls,
+                        options=dict(case.get("options") or {}))
+        s = sol.summary()
+        for k in ("status", "success", "objective", "final_time", "terminal_error",
+                  "max_path_violation", "propagation_error", "iterations", "wall_time_s",
+                  "solve_time_s", "n_variables", "n_constraints"):
+            out[k] = s.get(k)
+        out["build_time_s"] = _num(sol.stats.get("build_time_s"))
+        out["message"] = str(sol.message or "")
+        out["objective_error"] = relative_error(out["objective"], ref)
+        out["final_time_error"] = relative_error(out["final_time"], ref_tf)
+        tol = out["tolerance"]
+        err = out["objective_error"]
+        out["within_tolerance"] = (bool(out["success"]) and err is not None and tol is not None
+                                   and err <= tol) if ref is not None else None
+    except BaseException as exc:  # noqa: BLE001 - one case must never take the batch down
+        out["status"] = "error"
+        out["success"] = False
+        out["message"] = f"{type(exc).__name__}: {exc}"
+        out["traceback"] = traceback.format_exc(limit=8)
+    out["worker_time_s"] = time.perf_counter() - t0
+    return out
+
+
+def _write(path: str, data: dict) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, default=str)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        sys.stderr.write("usage: python -m ocp.bench.worker CASE.json RESULT.json\n")
+        return 2
+    with open(argv[0]) as fh:
+        case = json.load(fh)
+    for p in reversed(case.get("sys_path") or []):
+        if p not in sys.path and os.path.isdir(p):
+            sys.path.insert(0, p)
+    import warnings
+
+    warnings.simplefilter("ignore")
+    result = run(case)
+    sys.stdout.flush()
+    _write(argv[1], result)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
