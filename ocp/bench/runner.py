@@ -34,7 +34,8 @@ def _env(case: dict) -> dict:
     env = dict(os.environ)
     paths = [p for p in (case.get("sys_path") or []) + sys.path if p and os.path.isdir(p)]
     env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
-    env.setdefault("OMP_NUM_THREADS", "1")
+    env.setdefault("OMP_NUM_THREADS", "1")      # one BLAS thread per case: cases run side by side
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
