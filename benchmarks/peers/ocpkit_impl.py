@@ -63,7 +63,7 @@ class DoubleIntegrator(ocp.OptimalControlProblem):
 #: Meshes tried in order until the tolerance on tf is met: (nodes per interval, intervals).
 LADDERS = {
     "brachistochrone": [(n, 1) for n in (4, 6, 8, 10, 12, 16, 20, 30)],
-    "quadrotor": [(n, 1) for n in (20, 30)] + [(n, k) for k in (2, 4, 8) for n in (10, 15, 20)],
+    "quadrotor": [(20, 1), (30, 1), (10, 2), (15, 2), (10, 4), (40, 1), (15, 4)],
     "double-integrator": [(4, k) for k in (1, 2, 4, 8, 16, 32)],
 }
 NAME = "ocpkit"

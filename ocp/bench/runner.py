@@ -139,12 +139,13 @@ class _Progress:
                 now = time.perf_counter()
                 if not outer.running:
                     return Text("")
-                parts = [f"{cid} {now - t:5.1f}s" for cid, t in list(outer.running.items())[:3]]
+                parts = [f"{now - t:4.1f}s {cid}" for cid, t in list(outer.running.items())[:3]]
                 more = len(outer.running) - 3
                 return Text(" | ".join(parts) + (f" (+{more})" if more > 0 else ""), style="cyan")
 
-        self.progress = Progress(TextColumn("[bold]ocp bench"), BarColumn(), MofNCompleteColumn(),
-                                 TimeElapsedColumn(), TextColumn("{task.fields[tally]}"), Current(),
+        self.progress = Progress(TextColumn("[bold]ocp bench"), BarColumn(bar_width=16),
+                                 MofNCompleteColumn(), TimeElapsedColumn(), Current(),
+                                 TextColumn("{task.fields[tally]}"),
                                  console=Console(stderr=True), refresh_per_second=4)
         self.progress.start()
         self.task = self.progress.add_task("cases", total=total, tally="")
