@@ -106,3 +106,17 @@ def register_all() -> None:
 
     for name, cls in ALL.items():
         registry.register("problems", name, cls)
+
+
+class BenchLQDefault(BenchLQ):
+    """BenchLQ with a recommended method set per instance (8 nodes x 2 intervals, tol 1e-12)."""
+
+    name = "bench-lq-default"
+
+    def __init__(self, weight: float = 1.0):
+        super().__init__(weight)
+        self.default_method = ocp.Method(transcription="lg", nodes=8, intervals=2,
+                                         options={"tol": 1e-12})
+
+
+ALL[BenchLQDefault.name] = BenchLQDefault

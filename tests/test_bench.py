@@ -176,6 +176,9 @@ def test_case_selection_profiles_and_skips():
     # 'default' resolves to the problem's recommended method (or the transcription's default)
     c, _, _ = build_cases(Selection(problems=["bench-lq"], transcriptions=["lg"], nodes=[None]))
     assert c[0]["nodes"] == registry.get("transcriptions", "lg").default_nodes
+    # a problem's own recommended method (set per instance) is used for 'default'
+    c, _, _ = build_cases(Selection(problems=["bench-lq-default"], transcriptions=["lg"], nodes=[None]))
+    assert (c[0]["nodes"], c[0]["intervals"], c[0]["default_method"]) == (8, 2, True)
     # a combination an entry cannot do is skipped with the reason
 
     class PickyLG(registry.get("transcriptions", "lg")):
@@ -226,3 +229,10 @@ def test_cli_bench_runs_and_writes_its_report(tmp_path, capsys):
     assert c["published_optimum"] == pytest.approx(math.tanh(2.0), rel=1e-14)
     assert c["objective"] == pytest.approx(math.tanh(2.0), rel=1e-5)
     assert (out / "report.md").exists() and (out / "results.csv").exists()
+    # `--nodes default` runs the problem's whole recommended method (here its option tol=1e-12)
+    rc = cli_main(["bench", "--problems", "bench-lq-default", "--nodes", "default", "--quiet",
+                   "--no-figures", "--out", str(out)])
+    (c,) = json.loads((out / "results.json").read_text())["cases"]
+    assert rc == 0 and c["default_method"] and (c["nodes"], c["intervals"]) == (8, 2)
+    assert c["objective"] == pytest.approx(TANH, rel=1e-12)
+    assert "8 x 2 (default)" in (out / "report.md").read_text()

@@ -164,6 +164,16 @@ def incompatibility(problem_cls: Any, transcription_cls: Any, solver_cls: Any,
     return None
 
 
+def _default_method(pcls: Any, params: dict) -> Any:
+    """The problem's recommended method (problems may set it per instance, from their settings)."""
+    try:
+        from ..solve import resolve_problem
+
+        return getattr(resolve_problem(pcls, **params), "default_method", None)
+    except Exception:  # noqa: BLE001 - the worker reports a broken problem as an error case
+        return getattr(pcls, "default_method", None)
+
+
 def case_id(case: dict) -> str:
     """A short stable label, e.g. ``quadrotor/lg/ipopt/n20xk1``."""
     n = case["nodes"] if case["nodes"] is not None else "def"
@@ -205,7 +215,7 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
         pcls = registry.get("problems", pname)
         tcls = registry.get("transcriptions", tname)
         scls = registry.get("solvers", sname)
-        dm = getattr(pcls, "default_method", None)
+        dm = _default_method(pcls, sel.params.get(pname, {}))
         seen = set()
         for n, k in itertools.product(nodes, intervals):
             # "default" resolves to the problem's recommended method (nodes and intervals).
@@ -220,6 +230,8 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
             case = {
                 "problem": pname, "transcription": tname, "solver": sname,
                 "nodes": n_eff, "intervals": k_eff,
+                # the problem's whole recommended method (its mesh and options too) applies
+                "default_method": bool(n is None and k is None and dm is not None),
                 "params": dict(sel.params.get(pname, {})), "options": dict(sel.options),
                 "targets": {"problem": _target(pcls), "transcription": _target(tcls),
                             "solver": _target(scls)},

@@ -137,7 +137,8 @@ def _table(rows: Sequence[dict]) -> list[str]:
         size = (f"{r.get('n_variables')} x {r.get('n_constraints')}"
                 if r.get("n_variables") else "–")
         lines.append("| " + " | ".join([
-            r["transcription"], r["solver"], f"{r.get('nodes')} x {r.get('intervals')}",
+            r["transcription"], r["solver"],
+            f"{r.get('nodes')} x {r.get('intervals')}" + (" (default)" if r.get("default_method") else ""),
             str(r.get("status")), _f(r.get("objective"), ".10g"), _f(r.get("objective_error"), ".2e"),
             _f(r.get("within_tolerance")), _f(r.get("final_time"), ".8g"),
             _f(r.get("terminal_error"), ".1e"), _f(r.get("max_path_violation"), ".1e"),

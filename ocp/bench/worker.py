@@ -84,9 +84,17 @@ def run(case: dict) -> dict:
         ref_tf = _num(getattr(problem, "published_final_time", None))
         out["published_optimum"] = ref
         out["published_final_time"] = ref_tf
-        sol = ocp.solve(problem, transcription=tcls, nodes=case.get("nodes"),
-                        intervals=case.get("intervals"), solver=scls,
-                        options=dict(case.get("options") or {}))
+        dm = getattr(problem, "default_method", None)
+        opts = dict(case.get("options") or {})
+        if case.get("default_method") and dm is not None and dm.transcription == case["transcription"]:
+            # exactly what `ocp solve NAME` does: the recommended transcription, mesh and options
+            sol = ocp.solve(problem, solver=scls, options=opts)
+        elif case.get("default_method") and dm is not None:
+            sol = ocp.solve(problem, transcription=tcls, nodes=dm.nodes, intervals=dm.intervals,
+                            mesh=getattr(dm, "mesh", None), solver=scls, options=opts)
+        else:
+            sol = ocp.solve(problem, transcription=tcls, nodes=case.get("nodes"),
+                            intervals=case.get("intervals"), solver=scls, options=opts)
         s = sol.summary()
         for k in ("status", "success", "objective", "final_time", "terminal_error",
                   "max_path_violation", "propagation_error", "iterations", "wall_time_s",
