@@ -172,7 +172,13 @@ def test_case_selection_profiles_and_skips():
     assert {c["transcription"] for c in cases} == set(registry.available("transcriptions"))
     missing = set(PROFILES["quick"].problems) - set(registry.available("problems"))
     assert len(notes) == len(missing)          # a missing problem is a note, not an error
-    assert all(c["nodes"] in (10, 20, 40) for c in cases)
+    assert {c["nodes"] for c in cases if not c["default_method"]} <= {10, 20, 40}
+    dm = registry.get("problems", "quadrotor")().default_method
+    n_def = dm.nodes if dm else registry.get("transcriptions", "lg").default_nodes
+    k_def = dm.intervals if dm else 1
+    q = {(c["nodes"], c["intervals"]) for c in cases if c["problem"] == "quadrotor"
+         and c["transcription"] == "lg"}
+    assert q == {(n_def, k_def)} | {(n, k_def) for n in (10, 20, 40)}
     # 'default' resolves to the problem's recommended method (or the transcription's default)
     c, _, _ = build_cases(Selection(problems=["bench-lq"], transcriptions=["lg"], nodes=[None]))
     assert c[0]["nodes"] == registry.get("transcriptions", "lg").default_nodes

@@ -47,9 +47,10 @@ class Profile:
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
-        "quick", QUICK_PROBLEMS, None, QUICK_SOLVERS, (10, 20, 40), (None,), 60.0,
+        "quick", QUICK_PROBLEMS, None, QUICK_SOLVERS, (None, 10, 20, 40), (None,), 60.0,
         "CI set: brachistochrone, bryson-denham, double-integrator, quadrotor (those registered) "
-        "x every transcription x ipopt x nodes 10, 20, 40 (intervals: the problem's default)",
+        "x every transcription x ipopt x {the problem's default method, nodes 10, 20, 40 "
+        "(intervals: the problem's default)}",
     ),
     "full": Profile(
         "full", None, None, None, (None, 5, 10, 20, 40), (None,), 300.0,
@@ -231,7 +232,7 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
                 "problem": pname, "transcription": tname, "solver": sname,
                 "nodes": n_eff, "intervals": k_eff,
                 # the problem's whole recommended method (its mesh and options too) applies
-                "default_method": bool(n is None and k is None and dm is not None),
+                "default_method": bool(n is None and k is None),
                 "params": dict(sel.params.get(pname, {})), "options": dict(sel.options),
                 "targets": {"problem": _target(pcls), "transcription": _target(tcls),
                             "solver": _target(scls)},
