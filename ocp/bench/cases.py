@@ -224,6 +224,9 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
             k_eff = k if k is not None else (getattr(dm, "intervals", None) if dm is not None else None)
             if n_eff is None:
                 n_eff = getattr(tcls, "default_nodes", None)
+            dmesh = getattr(dm, "mesh", None) if dm is not None else None
+            if k is None and dmesh:
+                k_eff = len(dmesh)           # a non-uniform recommended mesh: its interval count
             k_eff = int(k_eff) if k_eff is not None else 1
             if (n_eff, k_eff) in seen:
                 continue
@@ -233,6 +236,8 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
                 "nodes": n_eff, "intervals": k_eff,
                 # the problem's whole recommended method (its mesh and options too) applies
                 "default_method": bool(n is None and k is None),
+                # the problem's recommended (non-uniform) mesh when the intervals are its default
+                "mesh": [float(v) for v in dmesh] if (k is None and dmesh) else None,
                 "params": dict(sel.params.get(pname, {})), "options": dict(sel.options),
                 "targets": {"problem": _target(pcls), "transcription": _target(tcls),
                             "solver": _target(scls)},

@@ -93,8 +93,10 @@ def run(case: dict) -> dict:
             sol = ocp.solve(problem, transcription=tcls, nodes=dm.nodes, intervals=dm.intervals,
                             mesh=getattr(dm, "mesh", None), solver=scls, options=opts)
         else:
+            mesh = case.get("mesh")
             sol = ocp.solve(problem, transcription=tcls, nodes=case.get("nodes"),
-                            intervals=case.get("intervals"), solver=scls, options=opts)
+                            intervals=None if mesh else case.get("intervals"), mesh=mesh,
+                            solver=scls, options=opts)
         s = sol.summary()
         for k in ("status", "success", "objective", "final_time", "terminal_error",
                   "max_path_violation", "propagation_error", "iterations", "wall_time_s",
