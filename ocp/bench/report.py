@@ -201,12 +201,12 @@ def write_figures(out: Path, cases: Sequence[dict]) -> list[str]:
     import matplotlib.pyplot as plt
 
     ok = [c for c in cases if c.get("success")]
-    problems = list(dict.fromkeys(c["problem"] for c in ok))
-    if not problems:
-        return []
     files = []
     for metric, fname, ylabel in (("objective_error", "error_vs_nodes.png", "relative objective error"),
                                   ("wall_time_s", "wall_time_vs_nodes.png", "wall time [s]")):
+        problems = list(dict.fromkeys(c["problem"] for c in ok if c.get(metric) is not None))
+        if not problems:
+            continue
         n = len(problems)
         cols = min(3, n)
         rows = math.ceil(n / cols)
@@ -218,14 +218,31 @@ def write_figures(out: Path, cases: Sequence[dict]) -> list[str]:
                 if c["problem"] != pname or c.get(metric) is None:
                     continue
                 total = (c.get("nodes") or 0) * (c.get("intervals") or 1)
-                label = f"{c['transcription']}/{c['solver']}" + (
-                    f" K={c['intervals']}" if len({x.get('intervals') for x in ok
-                                                    if x['problem'] == pname}) > 1 else "")
-                series.setdefault(label, []).append((total, max(float(c[metric]), 1e-16)))
+                if c.get("default_method"):
+                    label = f"{c['transcription']}/{c['solver']} default method"
+                else:
+                    label = f"{c['transcription']}/{c['solver']}" + (
+                        f" K={c['intervals']}" if len({x.get('intervals') for x in ok if x['problem'] == pname
+                                                        and not x.get("default_method")}) > 1 else "")
+                val = max(float(c[metric]), 1e-16)
+                series.setdefault(label, []).append((total, val))
+                if c.get("default_method") and not c.get("mesh"):   # also a point of the uniform sweep
+                    series.setdefault(f"{c['transcription']}/{c['solver']}", []).append((total, val))
             for label, pts in sorted(series.items()):
                 pts.sort()
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
+                style = "*" if label.endswith("default method") else "o-"
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], style, label=label,
+                        markersize=11 if style == "*" else 6)
                 drew = True
+            xs = [c.get("nodes") or 0 for c in ok if c["problem"] == pname]
+            if xs and min(xs) > 0 and max(xs) / min(xs) >= 4:
+                from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+                ax.set_xscale("log")
+                ax.xaxis.set_major_formatter(ScalarFormatter())
+                ax.xaxis.set_minor_formatter(NullFormatter())
+                ax.set_xticks(sorted({(c.get("nodes") or 0) * (c.get("intervals") or 1)
+                                      for c in ok if c["problem"] == pname}))
             ax.set_title(pname)
             ax.set_xlabel("collocation nodes (nodes x intervals)")
             ax.set_ylabel(ylabel)
