@@ -41,8 +41,12 @@ LIBRARIES = ("ocpkit", "rockit", "pycollo", "dymos")
 
 
 # ------------------------------------------------------------------ child: one library, one problem
-def child(library: str, problem: str, repeat: int, max_repeat_s: float) -> dict:
+def child(library: str, problem: str, repeat: int, max_repeat_s: float, partial: str | None = None) -> dict:
     out: dict = {"library": library, "problem": problem, "rungs": []}
+
+    def save(**extra) -> None:   # progress for the parent, in case this process is killed at the limit
+        if partial:
+            Path(partial).write_text(json.dumps(dict(out, **extra), default=str))
     t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(io.StringIO()):
@@ -60,6 +64,7 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float) -> dict:
     ref, tol = REFERENCE[problem], TOLERANCE[problem]
     matched = None
     for mesh in mod.LADDERS[problem]:
+        save(running=list(mesh), running_since=time.time())
         try:
             with contextlib.redirect_stdout(io.StringIO()):
                 r = mod.solve(problem, tuple(mesh))
@@ -94,14 +99,25 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float) -> dict:
 def _run_child(library: str, problem: str, args) -> dict:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join([str(ROOT), str(HERE)]))
+    partial = Path(args.out) / f".partial-{library}-{problem}.json"
+    partial.parent.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-W", "ignore", str(Path(__file__)), "--child", library, problem,
-           "--repeat", str(args.repeat), "--max-repeat-s", str(args.max_repeat_s)]
+           "--repeat", str(args.repeat), "--max-repeat-s", str(args.max_repeat_s),
+           "--partial", str(partial)]
     t0 = time.perf_counter()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout, env=env)
     except subprocess.TimeoutExpired:
-        return {"library": library, "problem": problem, "status": "timeout",
-                "error": f"no result within {args.timeout:g} s"}
+        res = json.loads(partial.read_text()) if partial.exists() else {}
+        running = res.get("running")
+        since = res.get("running_since")
+        res.update({"library": library, "problem": problem, "status": "timeout",
+                    "error": f"no result within the {args.timeout:g} s limit"
+                    + (f"; mesh {running} still solving after {time.time() - since:.0f} s"
+                       if running and since else "")})
+        partial.unlink(missing_ok=True)
+        return res
+    partial.unlink(missing_ok=True)
     line = next((ln for ln in reversed(p.stdout.splitlines()) if ln.startswith("{")), None)
     if p.returncode != 0 or line is None:
         return {"library": library, "problem": problem, "status": "crashed",
@@ -185,13 +201,14 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--max-repeat-s", type=float, default=30.0,
                     help="stop repeating once the repeats took this long")
-    ap.add_argument("--timeout", type=float, default=1800.0, help="per library and problem")
+    ap.add_argument("--timeout", type=float, default=1200.0, help="per library and problem (s)")
     ap.add_argument("--out", default=str(ROOT / "bench-out" / "peers"))
     ap.add_argument("--child", nargs=2, metavar=("LIBRARY", "PROBLEM"), help=argparse.SUPPRESS)
+    ap.add_argument("--partial", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child[0], args.child[1], args.repeat, args.max_repeat_s),
-                         default=str))
+        print(json.dumps(child(args.child[0], args.child[1], args.repeat, args.max_repeat_s,
+                               args.partial), default=str))
         return 0
     problems = [p for p in args.problems.split(",") if p]
     libraries = [lib for lib in args.libraries.split(",") if lib]
