@@ -1,7 +1,8 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list`` and
+``ocp bench ...`` (benchmark sweeps, see :mod:`ocp.bench.command`).
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).

@@ -21,7 +21,8 @@ from typing import Any, Sequence
 
 from .worker import RESULT_FIELDS
 
-CASE_FIELDS = ("id", "problem", "transcription", "solver", "nodes", "intervals", "params", "options")
+CASE_FIELDS = ("id", "problem", "transcription", "solver", "nodes", "intervals", "default_method", "mesh",
+               "params", "options")
 EXTRA_FIELDS = ("process_time_s", "worker_time_s")
 SCHEMA = "ocpkit-bench/1"
 
@@ -110,7 +111,7 @@ def write_csv(path: Path, cases: Sequence[dict]) -> None:
             row = []
             for k in cols:
                 v = c.get(k)
-                if isinstance(v, dict):
+                if isinstance(v, (dict, list)):
                     v = json.dumps(v, sort_keys=True) if v else ""
                 row.append("" if v is None else v)
             w.writerow(row)
