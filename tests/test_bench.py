@@ -127,7 +127,7 @@ def test_parallel_jobs_give_the_same_results(sequential):
 
 
 def test_dask_local_cluster_gives_the_same_results(sequential):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     res, _ = sequential
     cases, _, _ = build_cases(GOOD)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
