@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test docs paper venv clean
+.PHONY: demo test docs paper bench bench-full peers venv clean
 
 # The example plugins are real, separately packaged distributions: the tests discover them
 # through their entry points (tests/test_plugins.py), exactly as a user's install would.
@@ -32,5 +32,16 @@ paper: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir build/site
 
+bench: $(STAMP)
+	$(VENV)/bin/ocp bench --profile quick --out bench-out
+
+bench-full: $(STAMP)
+	$(VENV)/bin/ocp bench --profile full --jobs 2 --out bench-out/full
+
+# Side-by-side comparison with rockit, pycollo and Dymos (installs the optional [peers] extra).
+peers: $(STAMP)
+	$(PY) -m pip install -q -e '.[peers]'
+	$(PY) benchmarks/peers/run.py --out bench-out/peers
+
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) out build bench-out *.egg-info

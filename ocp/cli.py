@@ -1,7 +1,8 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list [--json]``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]`` and
+``ocp bench ...`` (benchmark sweeps, see :mod:`ocp.bench.command`).
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -49,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     ls.add_argument("--json", action="store_true",
                     help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
+    from .bench.command import add_parser as _add_bench_parser
+
+    _add_bench_parser(sub)
     return p
 
 
@@ -214,6 +218,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
             if args.command == "solve":
                 return cmd_solve(args)
+            if args.command == "bench":
+                from .bench.command import cmd_bench
+
+                return cmd_bench(args)
             return cmd_list(args)
     except OcpError as exc:
         sys.stderr.write(f"ocp: error: {exc}\n")
