@@ -198,7 +198,8 @@ def test_case_selection_profiles_and_skips():
     registry.register("transcriptions", "picky-lg", PickyLG)
     try:
         cases, skipped, _ = build_cases(Selection(problems=["bench-lq", "bench-double-integrator"],
-                                                  transcriptions=["picky-lg"], nodes=[4, 10]))
+                                                  transcriptions=["picky-lg"], solvers=["ipopt"],
+                                                  nodes=[4, 10]))
         assert [c["id"] for c in cases] == ["bench-lq/picky-lg/ipopt/n10xk1"]
         reasons = {s["case"]["id"]: s["reason"] for s in skipped}
         assert "needs nodes >= 8" in reasons["bench-lq/picky-lg/ipopt/n4xk1"]
@@ -214,7 +215,8 @@ def test_case_selection_profiles_and_skips():
 
 
 def test_cli_bench_list_and_usage_errors(capsys):
-    assert cli_main(["bench", "--problems", "bench-lq", "--nodes", "4,8", "--list"]) == 0
+    assert cli_main(["bench", "--problems", "bench-lq", "--transcriptions", "lg",
+                     "--solvers", "ipopt", "--nodes", "4,8", "--list"]) == 0
     out = capsys.readouterr().out
     assert "bench-lq/lg/ipopt/n4xk1" in out and "2 cases, 0 skipped" in out
     assert cli_main(["bench", "--problems", "nope", "--list"]) == 2
@@ -224,7 +226,8 @@ def test_cli_bench_list_and_usage_errors(capsys):
 
 def test_cli_bench_runs_and_writes_its_report(tmp_path, capsys):
     out = tmp_path / "b"
-    rc = cli_main(["bench", "--problems", "bench-lq", "--nodes", "4", "--jobs", "2", "--quiet",
+    rc = cli_main(["bench", "--problems", "bench-lq", "--transcriptions", "lg", "--solvers", "ipopt",
+                   "--nodes", "4", "--jobs", "2", "--quiet",
                    "--no-figures", "--option", "tol=1e-10", "--param", "bench-lq.weight=4",
                    "--out", str(out)])
     assert rc == 0
@@ -236,7 +239,8 @@ def test_cli_bench_runs_and_writes_its_report(tmp_path, capsys):
     assert c["objective"] == pytest.approx(math.tanh(2.0), rel=1e-5)
     assert (out / "report.md").exists() and (out / "results.csv").exists()
     # `--nodes default` runs the problem's whole recommended method (here its option tol=1e-12)
-    rc = cli_main(["bench", "--problems", "bench-lq-default", "--nodes", "default", "--quiet",
+    rc = cli_main(["bench", "--problems", "bench-lq-default", "--transcriptions", "lg", "--solvers",
+                   "ipopt", "--nodes", "default", "--quiet",
                    "--no-figures", "--out", str(out)])
     (c,) = json.loads((out / "results.json").read_text())["cases"]
     assert rc == 0 and c["default_method"] and (c["nodes"], c["intervals"]) == (8, 2)
