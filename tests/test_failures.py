@@ -93,3 +93,32 @@ def test_cli_failure_exits_nonzero_with_json(tmp_path):
     assert r.stderr.strip().splitlines() == ["ocp: solve did not succeed: status max_iterations "
                                              "(Maximum_Iterations_Exceeded)"]
     assert json.loads(out.read_text())["status"] == "max_iterations"
+
+
+def test_batch_of_20_with_3_broken_cases_completes():
+    """17 good solves and 3 deliberately broken ones (infeasible, NaN, a raising callback):
+    the batch completes and reports 17 successes and 3 clear failures."""
+    from problems.bryson_denham import BrysonDenham
+
+    def raising(it, f, inf, extras):
+        if it == 2:
+            raise RuntimeError("callback exploded")
+
+    # the library problem with its default method (a mesh split at the contact points 3l, 1 - 3l)
+    cases = [dict(problem=BrysonDenham(l=l)) for l in np.linspace(0.1, 0.16, 17)]
+    cases.insert(5, dict(problem=Infeasible(), nodes=5))
+    cases.insert(11, dict(problem=NaNDuringSolve(), nodes=5))
+    cases.insert(17, dict(problem=Brachistochrone(), nodes=10, progress=raising))
+    assert len(cases) == 20
+    results = [ocp.solve(**c) for c in cases]
+    ok = [r for r in results if r.success]
+    bad = [r for r in results if not r.success]
+    assert len(ok) == 17 and len(bad) == 3
+    for r, case in zip(results, cases):
+        if r.success:
+            assert r.objective == pytest.approx(4 / (9 * case["problem"].l), rel=1e-6)
+    assert [(r.problem_name, r.status) for r in bad] == [
+        ("infeasible", "infeasible"), ("nan-during-solve", "numerical_error"),
+        ("brachistochrone-2a", "error")]
+    assert "RuntimeError: callback exploded" in bad[2].message
+    assert all(np.all(np.isfinite(r.state_values)) for r in bad)
