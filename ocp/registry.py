@@ -27,6 +27,8 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "solvers": {
         "ipopt": "solvers.ipopt:Ipopt",
+        "slsqp": "solvers.slsqp:Slsqp",
+        "sqp": "solvers.sqp:Sqp",
     },
     "problems": {
         "quadrotor": "problems.quadrotor:Quadrotor",
