@@ -1,0 +1,643 @@
+"""ocpkit's own SQP method (backend ``"sqp"``); QP subproblems by OSQP.
+
+One iteration at ``(x, lam_g, lam_x)``:
+
+1. Evaluate ``f, g, grad f, J`` and the exact Hessian of the Lagrangian
+   ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix.
+2. Convexify: if ``H`` is not positive definite (Cholesky test), add the
+   augmented-Lagrangian term ``rho J_A^T J_A`` on the equality and previously
+   active rows (this leaves the QP solution unchanged when the active set is
+   right, so Newton's quadratic convergence is kept), then, if still needed,
+   ``delta I`` with IPOPT-style growth and decay of ``delta``.
+3. Solve the QP with OSQP (fixed pattern, values updated, warm start,
+   polishing, tolerance tied to the current KKT error) and refine its solution
+   exactly by an active-set KKT solve (:func:`solvers.sqp.qp.refine`).
+   An inconsistent QP switches to the elastic (l1-relaxed) QP; when even that
+   cannot reduce the linearised violation the problem is declared locally
+   infeasible.
+4. Globalise with the l1 merit ``f + nu ||c(x)||_1``, Armijo backtracking and a
+   second-order correction when the full step is rejected.  NaN/inf at a trial
+   point is treated as a rejected step.
+5. Stop when the scaled KKT error (stationarity, primal feasibility,
+   complementarity, as IPOPT scales them) is below ``tol``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ocp.nlp import NLP, NLPResult, ProgressCallback
+
+from ..base import Backend
+from .qp import INF, OsqpSubproblem, Pattern, refine
+
+
+class _Evaluator:
+    """f, g and derivatives of the NLP (expanded SX functions when possible)."""
+
+    def __init__(self, nlp: NLP, expand: bool):
+        work = nlp
+        if expand:
+            try:
+                work = nlp.expanded()
+            except Exception:  # noqa: BLE001
+                work = nlp
+        self.fun = work.functions
+        js, hs = self.fun.jac_sparsity, self.fun.hess_sparsity
+        self.j_rows = np.asarray(js.row(), np.int64)
+        self.j_cols = np.repeat(np.arange(js.size2()), np.diff(np.asarray(js.colind(), np.int64)))
+        self.h_rows = np.asarray(hs.row(), np.int64)
+        self.h_cols = np.repeat(np.arange(hs.size2()), np.diff(np.asarray(hs.colind(), np.int64)))
+
+    def fg(self, x):
+        with np.errstate(all="ignore"):
+            return self.fun.f(x), self.fun.g(x)
+
+    def derivatives(self, x):
+        return self.fun.grad_f(x), self.fun.jac_g(x)
+
+    def hessian(self, x, lam):
+        return self.fun.hess_lag(x, lam, 1.0)
+
+
+def _single_threaded_blas():
+    """One BLAS thread: the dense factorisations here are small, and threaded BLAS on a
+    loaded machine is 30x slower for them (measured: 0.09 s vs 0.003 s for n = 345)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional dependency
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _is_pd(M: sp.spmatrix) -> bool:
+    """Whether the symmetric matrix ``M`` is positive definite (Cholesky / LDL inertia)."""
+    n = M.shape[0]
+    if n <= 2000:
+        try:
+            np.linalg.cholesky(M.toarray())
+            return True
+        except np.linalg.LinAlgError:
+            return False
+    import scipy.sparse.linalg as spla
+
+    try:
+        lu = spla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:
+        return False
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        # row pivoting happened: fall back to the (slower) dense test
+        try:
+            np.linalg.cholesky(M.toarray())
+            return True
+        except np.linalg.LinAlgError:
+            return False
+    return bool(np.all(lu.U.diagonal() > 0))
+
+
+class Sqp(Backend):
+    """Sequential quadratic programming with OSQP subproblems (``"sqp"``).
+
+    Options
+    -------
+    tol : float
+        Scaled KKT tolerance (default 1e-8).
+    acceptable_tol : float
+        KKT error accepted when the method cannot make progress (default 1e-6).
+    max_iter : int
+        Iteration limit (default 500).
+    hessian : {"exact", "bfgs"}
+        Exact Hessian of the Lagrangian (default) or damped BFGS (Powell).
+    convexify : {"auto", "delta"}
+        ``"auto"``: augmented-Lagrangian ``rho J_A^T J_A`` first, then ``delta I``;
+        ``"delta"``: ``delta I`` only.
+    refine : bool
+        Refine each OSQP solution by an active-set KKT solve (default True).
+    polish : bool
+        OSQP solution polishing (default True).
+    qp_max_iter : int
+        OSQP iteration limit per QP (default 20000).
+    soc : bool
+        Second-order correction (default True).
+    max_wall_time : float or None
+    expand : bool
+        Use SX (expanded) functions (default True).
+    nan_limit : int
+        Stop with ``numerical_error`` after this many consecutive iterations whose
+        line search met NaN/inf (default 8).
+    """
+
+    name = "sqp"
+    needs_hessian = True
+    handles_bounds = True
+    returns_multipliers = True
+    option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
+                       "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
+                       "soc": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
+                       "print_level": 0}
+
+    # ------------------------------------------------------------------------------------
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        t_start = time.perf_counter()
+        try:
+            with _single_threaded_blas():
+                return self._solve(nlp, progress, t_start)
+        except KeyboardInterrupt:
+            x = getattr(self, "_last_x", np.asarray(nlp.x0, float))
+            return self._result(nlp, x, None, None, "interrupted", "interrupted by the user",
+                                "interrupted", getattr(self, "_k", 0), t_start, [])
+
+    def _result(self, nlp, x, lam_g, lam_x, status, message, native, it, t_start, log, stats=None):
+        try:
+            f, g = self._ev.fg(x)
+        except Exception:  # noqa: BLE001
+            f, g = math.nan, np.full(nlp.m, math.nan)
+        return NLPResult(x=np.asarray(x, float), f=float(f), g=np.asarray(g, float), status=status,
+                         message=message, native_status=native, lam_g=lam_g, lam_x=lam_x,
+                         iterations=int(it), solve_time=time.perf_counter() - t_start,
+                         backend=self.name, log="\n".join(log), stats=dict(stats or {}))
+
+    def _solve(self, nlp: NLP, progress, t_start) -> NLPResult:
+        o = self.options
+        tol, acc_tol = float(o["tol"]), float(o["acceptable_tol"])
+        n, m = nlp.n, nlp.m
+        lbx, ubx = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
+        lbg, ubg = np.asarray(nlp.lbg, float), np.asarray(nlp.ubg, float)
+        ev = self._ev = _Evaluator(nlp, bool(o["expand"]))
+        log: list[str] = []
+        deadline = None if o["max_wall_time"] is None else t_start + float(o["max_wall_time"])
+        x = np.clip(np.asarray(nlp.x0, float), lbx, ubx)
+        self._last_x = x
+        lam_g = np.zeros(m) if nlp.lam_g0 is None else np.asarray(nlp.lam_g0, float).copy()
+        lam_x = np.zeros(n) if nlp.lam_x0 is None else np.asarray(nlp.lam_x0, float).copy()
+        eq_g = lbg == ubg
+        fixed_x = lbx == ubx
+
+        f, g = ev.fg(x)
+        if not (math.isfinite(f) and np.all(np.isfinite(g))):
+            return self._result(nlp, x, None, None, "numerical_error",
+                                "f or g is NaN/inf at the initial point", "nan_at_start", 0, t_start, log)
+        grad, J = ev.derivatives(x)
+        if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(J.data))):
+            return self._result(nlp, x, None, None, "numerical_error",
+                                "a derivative is NaN/inf at the initial point", "nan_at_start", 0, t_start, log)
+
+        # ---- fixed patterns -----------------------------------------------------------
+        jr, jc = ev.j_rows, ev.j_cols
+        hr, hc = ev.h_rows, ev.h_cols
+        use_al = o["convexify"] == "auto" and m > 0
+        pr, pc = [hr[hr <= hc]], [hc[hr <= hc]]
+        pr.append(np.arange(n)); pc.append(np.arange(n))
+        if o["hessian"] == "bfgs":
+            iu = np.triu_indices(n)
+            pr.append(iu[0]); pc.append(iu[1])
+            use_al = False
+        if use_al:
+            Jones = sp.csc_matrix((np.ones(len(jr)), (jr, jc)), shape=(m, n))
+            JTJ = (Jones.T @ Jones).tocoo()
+            keep = JTJ.row <= JTJ.col
+            if keep.sum() > 50 * max(1, len(hr) + len(jr) + n):
+                use_al = False           # too dense: delta * I only
+            else:
+                pr.append(JTJ.row[keep]); pc.append(JTJ.col[keep])
+        P_pat = Pattern(np.concatenate(pr), np.concatenate(pc), (n, n))
+        A_pat = Pattern(np.concatenate([jr, m + np.arange(n)]), np.concatenate([jc, np.arange(n)]),
+                        (m + n, n))
+        h_up = hr <= hc
+        h_pos = P_pat.positions(hr[h_up], hc[h_up])
+        diag_pos = P_pat.positions(np.arange(n), np.arange(n))
+        j_pos = A_pat.positions(jr, jc)
+        i_pos = A_pat.positions(m + np.arange(n), np.arange(n))
+        qp_eps = 1e-4
+        settings = {"verbose": False, "polishing": bool(o["polish"]), "warm_starting": True,
+                    "eps_abs": qp_eps, "eps_rel": qp_eps, "max_iter": int(o["qp_max_iter"]),
+                    "adaptive_rho": True, "polish_refine_iter": 10, "eps_prim_inf": 1e-7,
+                    "eps_dual_inf": 1e-7}
+        qp = OsqpSubproblem(P_pat, A_pat, settings)
+        elastic: OsqpSubproblem | None = None
+
+        def A_values(Jm):
+            Ax = np.zeros(A_pat.nnz)
+            Ax[j_pos] = _csc_values_in_order(Jm, jr, jc)
+            Ax[i_pos] = 1.0
+            return Ax
+
+        def violation1(gv):
+            return float(np.sum(np.maximum(0.0, np.maximum(lbg - gv, gv - ubg))))
+
+        def kkt(x, grad, J, g, lam_g, lam_x):
+            r = grad + J.T @ lam_g + lam_x
+            s_max = 100.0
+            s_d = max(s_max, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(1, n + m)) / s_max
+            stat = float(np.abs(r).max(initial=0.0)) / s_d
+            prim = nlp.violation(x, g)
+            comp = 0.0
+            for val, lam, lo, up in ((g, lam_g, lbg, ubg), (x, lam_x, lbx, ubx)):
+                pos, neg = lam > 0, lam < 0
+                # wrong-sign multipliers (bound on that side is infinite) count fully
+                c_up = np.where(pos, lam * np.where(np.isfinite(up), np.abs(up - val), 1.0), 0.0)
+                c_lo = np.where(neg, -lam * np.where(np.isfinite(lo), np.abs(val - lo), 1.0), 0.0)
+                c = np.maximum(c_up, c_lo)
+                if c.size:
+                    comp = max(comp, float(c.max()))
+            comp /= s_d
+            return max(stat, prim, comp), stat, prim, comp
+
+        Hbfgs = None
+        if o["hessian"] == "bfgs":
+            Hbfgs = np.eye(n)
+
+        nu = 1.0
+        lm = 0.0
+        delta_last = 0.0
+        rho_al = 0.0
+        d_prev = np.zeros(n)
+        y_prev = np.zeros(m + n)
+        nan_streak = 0
+        total_qp_iter = 0
+        err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
+        status, native, message = None, None, ""
+        acceptable_count = 0
+        it = 0
+        log.append(f"{'iter':>4} {'objective':>15} {'inf_pr':>9} {'kkt':>9} {'step':>9} "
+                   f"{'alpha':>8} {'delta':>8} {'lm':>8} {'qp_it':>6} {'rho':>8}")
+        if progress is not None:
+            progress(0, f * nlp.f_scale, prim, {"kkt": err})
+        for it in range(1, int(o["max_iter"]) + 1):
+            self._k = it - 1
+            if err <= tol:
+                it -= 1
+                status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
+                break
+            if deadline is not None and time.perf_counter() > deadline:
+                it -= 1
+                status, native, message = "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
+                break
+            # ---- Hessian ----------------------------------------------------------------
+            if Hbfgs is None:
+                H = ev.hessian(x, lam_g)
+                if not np.all(np.isfinite(H.data)):
+                    status, native = "numerical_error", "nan_hessian"
+                    message = "the Hessian of the Lagrangian is NaN/inf at the current iterate"
+                    it -= 1
+                    break
+                Hx = np.zeros(P_pat.nnz)
+                hv = _csc_values_in_order(H, hr, hc)
+                Hx = P_pat.scatter(h_pos, hv[h_up])
+                Hfull = H
+            else:
+                Hfull = sp.csc_matrix(Hbfgs)
+                iu = np.triu_indices(n)
+                Hx = P_pat.scatter(P_pat.positions(iu[0], iu[1]), Hbfgs[iu])
+            hscale = max(1.0, float(np.abs(Hfull.data).max(initial=0.0)))
+
+            # ---- convexification ----------------------------------------------------------
+            l_qp = np.concatenate([lbg - g, lbx - x])
+            u_qp = np.concatenate([ubg - g, ubx - x])
+            l_qp[:m][~np.isfinite(lbg)] = -INF
+            u_qp[:m][~np.isfinite(ubg)] = INF
+            l_qp[m:][~np.isfinite(lbx)] = -INF
+            u_qp[m:][~np.isfinite(ubx)] = INF
+            q = grad.copy()
+            Px = Hx.copy()
+            Preg = Hfull
+            delta = 0.0
+            rho_used = 0.0
+            eps_pd = 1e-10 * hscale
+            if Hbfgs is None and not _is_pd(Hfull + eps_pd * sp.identity(n, format="csc")):
+                added = False
+                if use_al:
+                    # equality rows, and the rows/bounds active in the previous QP that the
+                    # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
+                    # so the QP solution is the Newton step; for a bound the iterate sits on
+                    # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
+                    yg, yx = y_prev[:m], y_prev[m:]
+                    on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
+                    on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
+                    act_lo_g = (yg < 0) & on_lo_g
+                    act_up_g = (yg > 0) & on_up_g
+                    act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
+                    act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
+                    wg = (eq_g | act_lo_g | act_up_g).astype(float)
+                    wx = (fixed_x | act_lo_x | act_up_x).astype(float)
+                    tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
+                    tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
+                    tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
+                    tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+                    JW = sp.diags(np.sqrt(wg)) @ J
+                    B = (JW.T @ JW).tocsc() + sp.diags(wx)
+                    rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
+                    tiny = 1e-9 * hscale * sp.identity(n, format="csc")
+                    for _ in range(4):
+                        M = Hfull + rho * B + tiny
+                        if _is_pd(M + eps_pd * sp.identity(n, format="csc")):
+                            added = True
+                            break
+                        rho *= 10.0
+                    if not added:
+                        # negative curvature inside the null space: keep a moderate AL term
+                        # (it removes the curvature across the constraints) and add delta I
+                        rho = 10.0 * hscale
+                    rho_al = rho_used = rho
+                    base = Hfull + rho * B + tiny
+                    Mu = sp.triu(rho * B + tiny).tocoo()
+                    Px = Hx + P_pat.scatter(P_pat.positions(Mu.row, Mu.col), Mu.data)
+                    q = grad - rho * (J.T @ (wg * tgt_g) + wx * tgt_x)
+                    Preg = base
+                else:
+                    base = Hfull
+                if not added:
+                    delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
+                    while not _is_pd(base + (delta + eps_pd) * sp.identity(n, format="csc")):
+                        delta *= 8.0
+                        if delta > 1e20:
+                            break
+                    delta_last = delta
+                    Px = Px.copy()
+                    Px[diag_pos] += delta
+                    Preg = base + delta * sp.identity(n, format="csc")
+            else:
+                delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
+
+            def al_true_y(dd, yy, sh=None):
+                """Multipliers of the QP without the augmented-Lagrangian term."""
+                if rho_used == 0.0:
+                    return yy
+                yy = yy.copy()
+                rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
+                yy[:m] += rho_used * wg * rg
+                yy[m:] += rho_used * wx * (dd - tgt_x)
+                return yy
+
+            if lm > 0:
+                # Levenberg-Marquardt term, grown after short steps (see the line search)
+                Px = Px.copy()
+                Px[diag_pos] += lm
+                Preg = Preg + lm * sp.identity(n, format="csc")
+
+            # ---- QP -----------------------------------------------------------------------
+            Ax = A_values(J)
+            qp.set_tolerance(float(np.clip(0.01 * err, 1e-10, qp_eps)))
+            qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
+            sol = qp.solve(x0=d_prev, y0=y_prev)
+            total_qp_iter += sol.iterations
+            qp_iter = sol.iterations
+            Aop = None
+            if sol.status in ("solved", "inaccurate") and o["refine"]:
+                Aop = A_pat.matrix.copy()
+                Aop.data = Ax
+                d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+                if ok:
+                    sol.d, sol.y, sol.refined = d_r, y_r, True
+            use_elastic = False
+            if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
+                use_elastic = True
+            elif sol.status in ("unbounded", "nonconvex"):
+                status, native = "numerical_error", f"qp_{sol.status}"
+                message = f"the QP subproblem is {sol.status} (OSQP: {sol.osqp_status})"
+                break
+            if use_elastic:
+                if elastic is None:
+                    elastic = _Elastic(P_pat, A_pat, settings, m, n)
+                v1 = violation1(g)
+                nu_el = max(nu, 10.0)
+                best = None
+                for _ in range(4):
+                    esol, s1 = elastic.solve(Px, Ax, q, l_qp, u_qp, nu_el)
+                    total_qp_iter += esol.iterations
+                    qp_iter += esol.iterations
+                    if esol.status not in ("solved", "inaccurate"):
+                        break
+                    best = (esol, s1)
+                    if s1 <= 1e-9 * max(1.0, v1) or nu_el >= 1e8:
+                        break
+                    if v1 - s1 > 0.1 * v1:
+                        break
+                    nu_el *= 10.0
+                if best is None:
+                    status, native = "numerical_error", "qp_failed"
+                    message = f"the QP subproblem failed (OSQP: {sol.osqp_status}) and so did the elastic QP"
+                    break
+                esol, s1 = best
+                if v1 > tol and v1 - s1 <= 1e-7 * max(1.0, v1):
+                    status, native = "infeasible", "infeasible_stationary"
+                    message = (f"locally infeasible: the linearised constraints cannot reduce the "
+                               f"violation ({v1:.3e}, l1) even with penalty {nu_el:.1e}")
+                    break
+                d, y = esol.d[:n], esol.y[:m + n].copy()
+                nu = max(nu, nu_el)
+                s_lin = s1
+            else:
+                d, y = sol.d, al_true_y(sol.d, sol.y)
+                s_lin = 0.0
+            d = np.clip(x + d, lbx, ubx) - x
+
+            # ---- merit / line search -------------------------------------------------------
+            v1 = violation1(g)
+            dHd = float(d @ (Preg @ d))
+            gd = float(grad @ d)
+            # penalty: at least the multipliers (exactness) and Nocedal-Wright (18.36);
+            # allowed to decrease (Powell's averaging) so that one early large multiplier
+            # does not keep the merit function stiff for the rest of the run
+            ymax = float(np.abs(y[:m]).max(initial=0.0))
+            nu_req = 1.01 * ymax + 1e-8
+            if v1 - s_lin > 1e-14:
+                nu_req = max(nu_req, (gd + 0.5 * max(dHd, 0.0)) / (0.9 * (v1 - s_lin)))
+            if use_elastic:
+                nu_req = max(nu_req, nu)
+            nu = nu_req if nu_req > nu else max(nu_req, 0.5 * (nu + nu_req))
+            phi0 = f + nu * v1
+            D = gd - nu * (v1 - s_lin)
+            if D > 0:
+                D = -max(1e-12, 0.5 * max(dHd, 0.0))
+            alpha = 1.0
+            nan_hit = False
+            accepted = False
+            soc_used = False
+            x_new = f_new = g_new = None
+            while alpha >= 1e-12:
+                xt = x + alpha * d
+                ft, gt = ev.fg(xt)
+                if not (math.isfinite(ft) and np.all(np.isfinite(gt))):
+                    nan_hit = True
+                    alpha *= 0.5
+                    continue
+                phit = ft + nu * violation1(gt)
+                if phit <= phi0 + 1e-4 * alpha * D + 1e-14 * abs(phi0):
+                    accepted, x_new, f_new, g_new = True, xt, ft, gt
+                    break
+                if alpha == 1.0 and o["soc"] and not use_elastic and m > 0:
+                    # second-order correction: same QP, constraints shifted by g(x+d) - g - J d
+                    shift = gt - g - J @ d
+                    l2, u2 = l_qp.copy(), u_qp.copy()
+                    l2[:m] = np.where(l2[:m] > -INF, l2[:m] - shift, -INF)
+                    u2[:m] = np.where(u2[:m] < INF, u2[:m] - shift, INF)
+                    qp.update(l=l2, u=u2)
+                    s2 = qp.solve(x0=d, y0=y)
+                    total_qp_iter += s2.iterations
+                    qp_iter += s2.iterations
+                    if s2.status in ("solved", "inaccurate"):
+                        d2, y2 = s2.d, s2.y
+                        if o["refine"]:
+                            if Aop is None:
+                                Aop = A_pat.matrix.copy()
+                                Aop.data = Ax
+                            dr, yr, ok = refine(Preg, q, Aop, l2, u2, d2, y2)
+                            if ok:
+                                d2, y2 = dr, yr
+                        d2 = np.clip(x + d2, lbx, ubx) - x
+                        xs = x + d2
+                        fs_, gs_ = ev.fg(xs)
+                        if math.isfinite(fs_) and np.all(np.isfinite(gs_)):
+                            if fs_ + nu * violation1(gs_) <= phi0 + 1e-4 * D:
+                                accepted, x_new, f_new, g_new = True, xs, fs_, gs_
+                                # keep the multipliers of the main QP (those of the
+                                # shifted QP are a worse estimate)
+                                d, soc_used = d2, True
+                                break
+                alpha *= 0.5
+            if not accepted:
+                if err <= acc_tol:
+                    status, native = "acceptable", "line_search_stalled"
+                    message = f"no further progress; KKT error {err:.2e} <= acceptable_tol {acc_tol:g}"
+                elif nan_hit:
+                    status, native = "numerical_error", "nan_in_line_search"
+                    message = "the line search met NaN/inf in f or g at every trial point"
+                else:
+                    status, native = "numerical_error", "line_search_failed"
+                    message = f"the line search failed (KKT error {err:.2e})"
+                it -= 1
+                break
+            nan_streak = nan_streak + 1 if nan_hit else 0
+            step_alpha = 1.0 if soc_used else alpha
+            lm_used = lm
+            # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
+            # short step, shrink it after a full step the merit accepted without correction
+            if step_alpha < 0.5:
+                lm = max(1e-4 * hscale, 4.0 * lm)
+            elif step_alpha == 1.0:
+                lm = lm / 4.0 if lm > 1e-9 * hscale else 0.0
+            s_vec = x_new - x
+            x_old, grad_old, J_old = x, grad, J
+            x, f, g = x_new, f_new, g_new
+            self._last_x = x
+            # the QP multipliers are the estimate at the new point whatever the step length
+            # (damping them with alpha keeps stale multipliers in the Hessian after short steps)
+            lam_g, lam_x = y[:m].copy(), y[m:].copy()
+            d_prev, y_prev = d.copy(), y.copy()
+            grad, J = ev.derivatives(x)
+            if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(J.data))):
+                status, native = "numerical_error", "nan_derivative"
+                message = "a derivative (gradient or Jacobian) is NaN/inf at the accepted iterate"
+                break
+            if Hbfgs is not None:
+                Hbfgs = _damped_bfgs(Hbfgs, s_vec, (grad + J.T @ lam_g) - (grad_old + J_old.T @ lam_g))
+            err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
+            step = float(np.abs(s_vec).max(initial=0.0))
+            log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
+                       f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{' soc' if soc_used else ''}"
+                       f"{' el' if use_elastic else ''}")
+            if int(o["print_level"]) > 0:
+                print(log[-1])
+            if progress is not None:
+                progress(it, f * nlp.f_scale, prim, {"step": step, "alpha": step_alpha, "qp_iterations": qp_iter,
+                                                      "kkt": err, "delta": delta})
+            if nan_streak >= int(o["nan_limit"]):
+                status, native = "numerical_error", "nan_streak"
+                message = (f"the line search met NaN/inf of f or g in {nan_streak} consecutive iterations; "
+                           "the iterates are pushed out of the functions' domain")
+                break
+            if err <= acc_tol:
+                acceptable_count += 1
+            else:
+                acceptable_count = 0
+        else:
+            if err <= tol:
+                status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
+            else:
+                status, native = "max_iterations", "max_iter"
+                message = f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
+                it = int(o["max_iter"])
+        if status is None:
+            status, native, message = "error", "unknown", "the SQP loop ended without a status"
+        stats = {"kkt_error": float(err), "stationarity": float(stat), "primal_infeasibility": float(prim),
+                 "complementarity": float(comp), "qp_iterations": int(total_qp_iter), "penalty": float(nu)}
+        log.append(f"status {status}: {message}")
+        return self._result(nlp, x, lam_g, lam_x, status, message, native, it, t_start, log, stats)
+
+
+class _Elastic:
+    """The l1-elastic QP: min 1/2 d'Pd + q'd + nu 1'(p + r)  s.t.  l <= J d - p + r <= u (rows),
+    bounds on d, p, r >= 0.  Its own OSQP instance, fixed pattern, set up on first use."""
+
+    def __init__(self, P_pat: Pattern, A_pat: Pattern, settings: dict, m: int, n: int):
+        self.m, self.n = m, n
+        N = n + 2 * m
+        Pe = Pattern(P_pat.rows, P_pat.cols, (N, N))
+        A = A_pat.matrix
+        Ac = A.tocoo()
+        rows = [Ac.row, np.arange(m), np.arange(m), m + n + np.arange(m), m + n + m + np.arange(m)]
+        cols = [Ac.col, n + np.arange(m), n + m + np.arange(m), n + np.arange(m), n + m + np.arange(m)]
+        Ae = Pattern(np.concatenate(rows), np.concatenate(cols), (m + n + 2 * m, N))
+        self.a_pos = Ae.positions(Ac.row, Ac.col)
+        self.p_pos = Ae.positions(np.arange(m), n + np.arange(m))
+        self.r_pos = Ae.positions(np.arange(m), n + m + np.arange(m))
+        self.sp_pos = Ae.positions(m + n + np.arange(m), n + np.arange(m))
+        self.sr_pos = Ae.positions(m + n + m + np.arange(m), n + m + np.arange(m))
+        self.P_pat, self.A_pat, self.Pe, self.Ae = P_pat, A_pat, Pe, Ae
+        self.A_order = np.lexsort((Ac.row, Ac.col))
+        self.qp = OsqpSubproblem(Pe, Ae, settings)
+        self.qp.set_tolerance(1e-8)
+
+    def solve(self, Px, Ax, q, l, u, nu):
+        m, n = self.m, self.n
+        # P pattern identical (same keys, different shape) -> same data order
+        Pe_x = Px
+        A = self.A_pat.matrix.copy()
+        A.data = Ax
+        Ac = A.tocoo()
+        Aex = np.zeros(self.Ae.nnz)
+        Aex[self.Ae.positions(Ac.row, Ac.col)] = Ac.data
+        Aex[self.p_pos] = -1.0
+        Aex[self.r_pos] = 1.0
+        Aex[self.sp_pos] = 1.0
+        Aex[self.sr_pos] = 1.0
+        qe = np.concatenate([q, nu * np.ones(2 * m)])
+        le = np.concatenate([l, np.zeros(2 * m)])
+        ue = np.concatenate([u, INF * np.ones(2 * m)])
+        self.qp.update(Px=Pe_x, Ax=Aex, q=qe, l=le, u=ue)
+        s = self.qp.solve()
+        if s.status in ("solved", "inaccurate"):
+            pr = np.maximum(s.d[n:], 0.0)
+            s1 = float(pr.sum())
+        else:
+            s1 = math.inf
+        return s, s1
+
+
+def _csc_values_in_order(M: sp.csc_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Values of ``M`` (a CasADi-built csc whose structure is the CasADi sparsity) in nonzero order."""
+    if M.nnz == len(rows):
+        return np.asarray(M.data, float)
+    C = M.tocsr().tocsc()
+    return np.asarray(C[rows, cols]).reshape(-1)
+
+
+def _damped_bfgs(B: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update of ``B`` (stays positive definite)."""
+    Bs = B @ s
+    sBs = float(s @ Bs)
+    if sBs <= 1e-16:
+        return B
+    sy = float(s @ yv)
+    theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+    r = theta * yv + (1 - theta) * Bs
+    return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
