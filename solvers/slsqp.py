@@ -168,8 +168,10 @@ class Slsqp(Backend):
         native: Any = None
         message = ""
         interrupted = False
+        from .sqp.method import _single_threaded_blas
+
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), _single_threaded_blas():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 res = minimize(f, x0, jac=df, bounds=bounds, constraints=cons, method="SLSQP",
                                callback=callback,

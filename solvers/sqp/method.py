@@ -385,18 +385,28 @@ class Sqp(Backend):
 
             # ---- QP -----------------------------------------------------------------------
             Ax = A_values(J)
-            qp.set_tolerance(float(np.clip(0.01 * err, 1e-10, qp_eps)))
+            Aop = A_pat.matrix.copy()
+            Aop.data = Ax
+            # adaptive QP tolerance: with the exact refinement OSQP only has to find the
+            # active set, so start loose (tied to the KKT error) and tighten only when the
+            # refinement fails
+            eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
             qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-            sol = qp.solve(x0=d_prev, y0=y_prev)
-            total_qp_iter += sol.iterations
-            qp_iter = sol.iterations
-            Aop = None
-            if sol.status in ("solved", "inaccurate") and o["refine"]:
-                Aop = A_pat.matrix.copy()
-                Aop.data = Ax
-                d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
-                if ok:
-                    sol.d, sol.y, sol.refined = d_r, y_r, True
+            x_ws, y_ws = d_prev, y_prev
+            qp_iter = 0
+            while True:
+                qp.set_tolerance(eps_qp)
+                sol = qp.solve(x0=x_ws, y0=y_ws)
+                qp_iter += sol.iterations
+                if sol.status in ("solved", "inaccurate") and o["refine"]:
+                    d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+                    if ok:
+                        sol.d, sol.y, sol.refined = d_r, y_r, True
+                if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+                    break
+                eps_qp = max(1e-10, eps_qp * 1e-3)
+                x_ws, y_ws = sol.d, sol.y
+            total_qp_iter += qp_iter
             use_elastic = False
             if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
                 use_elastic = True

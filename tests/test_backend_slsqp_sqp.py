@@ -1,0 +1,207 @@
+"""The "slsqp" and "sqp" backends against IPOPT on the same NLPs, and their failure paths."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import ocp
+from benchmarks.backend_problems import (Brachistochrone, BrysonDenham, InfeasibleTransfer,
+                                         LinearQuadratic, SqrtDrain)
+from ocp import registry
+from ocp.errors import UnknownOptionWarning
+from ocp.model import compile_problem
+from ocp.nlp import STATUSES
+from solvers.ipopt import Ipopt
+from solvers.slsqp import Slsqp, map_status
+from solvers.sqp import Sqp
+from transcriptions.lg import LG
+
+BACKENDS = {"slsqp": Slsqp, "sqp": Sqp}
+_cache: dict = {}
+
+
+def transcribed(problem_cls, nodes=20):
+    key = (problem_cls, nodes)
+    if key not in _cache:
+        _cache[key] = LG(nodes=nodes).transcribe(compile_problem(problem_cls()))
+    return _cache[key]
+
+
+def ipopt_result(problem_cls):
+    key = ("ipopt", problem_cls)
+    if key not in _cache:
+        _cache[key] = Ipopt().solve(transcribed(problem_cls).nlp)
+    return _cache[key]
+
+
+def stationarity(nlp, r):
+    fun = nlp.functions
+    res = fun.grad_f(r.x) + fun.jac_g(r.x).T @ r.lam_g + r.lam_x
+    return float(np.abs(res).max())
+
+
+# -- registry and capabilities ----------------------------------------------------------------
+def test_registered_and_capabilities():
+    assert registry.get("solvers", "slsqp") is Slsqp
+    assert registry.get("solvers", "sqp") is Sqp
+    assert Sqp.needs_hessian and Sqp.handles_bounds and Sqp.returns_multipliers
+    assert not Slsqp.needs_hessian and Slsqp.handles_bounds and Slsqp.returns_multipliers
+
+
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_unknown_option_warns_with_the_known_ones(name):
+    with pytest.warns(UnknownOptionWarning, match="max_iter"):
+        BACKENDS[name](no_such_option=1)
+
+
+# -- same optimum as IPOPT ----------------------------------------------------------------------
+@pytest.mark.parametrize("problem", [LinearQuadratic, Brachistochrone, BrysonDenham],
+                         ids=["lq", "brachistochrone", "bryson-denham"])
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_same_optimum_as_ipopt(name, problem):
+    tp = transcribed(problem)
+    ref = ipopt_result(problem)
+    assert ref.status == "optimal"
+    r = BACKENDS[name]().solve(tp.nlp)
+    assert r.status == "optimal", r.message
+    f, f_ref = r.f * tp.nlp.f_scale, ref.f * tp.nlp.f_scale
+    assert abs(f - f_ref) <= 1e-6 * abs(f_ref)
+    assert tp.nlp.violation(r.x) <= 1e-7
+    # and the published optimum (LG 20 nodes is converged to these digits for the smooth ones)
+    if problem is LinearQuadratic:
+        assert abs(f - 0.5 * math.tanh(1.0)) <= 1e-10
+    elif problem is Brachistochrone:
+        assert abs(f - 0.824759143157) <= 1e-8
+    else:  # Bryson-Denham: state-constrained, LG converges only algebraically
+        assert abs(f - 4.0) <= 2e-3
+
+
+@pytest.mark.parametrize("problem", [LinearQuadratic, BrysonDenham, Brachistochrone],
+                         ids=["lq", "bryson-denham", "brachistochrone"])
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_multipliers_in_the_ipopt_convention(name, problem):
+    """lam_g, lam_x satisfy grad f + J^T lam_g + lam_x = 0 and match IPOPT's (costates need them)."""
+    tp = transcribed(problem)
+    ref = ipopt_result(problem)
+    r = BACKENDS[name]().solve(tp.nlp)
+    assert r.lam_g is not None and r.lam_x is not None
+    assert stationarity(tp.nlp, r) <= 1e-5
+    scale = max(1.0, float(np.abs(ref.lam_g).max()))
+    assert float(np.abs(r.lam_g - ref.lam_g).max()) <= 1e-4 * scale
+
+
+def test_front_end_solver_name_and_progress():
+    rows = []
+    sol = ocp.solve(Brachistochrone(), transcription="lg", nodes=20, solver="sqp",
+                    progress=lambda it, f, inf, extras: rows.append((it, f, inf, dict(extras))))
+    assert sol.status == "optimal" and sol.solver == "sqp"
+    assert abs(sol.objective - 0.824759143157) <= 1e-8
+    its = [r[0] for r in rows]
+    assert its == list(range(len(rows))) and len(rows) == sol.stats["iterations"] + 1
+    assert all({"step", "qp_iterations", "kkt"} <= set(r[3]) for r in rows[1:])
+    assert rows[-1][2] <= 1e-8          # infeasibility of the last iterate
+    assert "qp_it" in sol.log
+
+
+def test_sqp_sets_up_osqp_once(monkeypatch):
+    """The QP pattern is set up once; every iteration only updates values."""
+    import osqp
+
+    calls = {"setup": 0, "update": 0}
+    setup, update = osqp.OSQP.setup, osqp.OSQP.update
+
+    def counting_setup(self, *a, **k):
+        calls["setup"] += 1
+        return setup(self, *a, **k)
+
+    def counting_update(self, *a, **k):
+        calls["update"] += 1
+        return update(self, *a, **k)
+
+    monkeypatch.setattr(osqp.OSQP, "setup", counting_setup)
+    monkeypatch.setattr(osqp.OSQP, "update", counting_update)
+    r = Sqp().solve(transcribed(Brachistochrone).nlp)
+    assert r.status == "optimal" and r.iterations >= 3
+    assert calls["setup"] == 1
+    assert calls["update"] >= r.iterations
+
+
+def test_sqp_bfgs_option_reaches_the_optimum():
+    tp = transcribed(BrysonDenham)
+    r = Sqp(hessian="bfgs", max_iter=200).solve(tp.nlp)
+    ref = ipopt_result(BrysonDenham)
+    assert r.status == "optimal", r.message
+    assert abs(r.f - ref.f) <= 1e-6 * abs(ref.f)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_quadrotor_condition_I_same_optimum_from_ipopt_point(name):
+    """Quadrotor condition I, LG 20 nodes: started at IPOPT's solution both backends confirm it.
+
+    From the cold guess neither reaches the optimum within the test budget (measured in
+    docs/backends.md): SLSQP is dense (n = 345) and needs > 300 iterations, our SQP needs
+    hundreds of iterations with a regularised (indefinite) Hessian.
+    """
+    from problems.quadrotor import Quadrotor
+
+    key = ("quad",)
+    if key not in _cache:
+        tp = LG(nodes=20).transcribe(compile_problem(Quadrotor()))
+        _cache[key] = (tp, Ipopt().solve(tp.nlp))
+    tp, ref = _cache[key]
+    assert ref.status == "optimal"
+    warm = dataclasses.replace(tp.nlp, x0=ref.x, lam_g0=ref.lam_g, lam_x0=ref.lam_x)
+    r = BACKENDS[name](max_iter=50).solve(warm)
+    assert r.status == "optimal", r.message
+    assert abs(r.f - ref.f) <= 1e-6 * abs(ref.f)
+    assert abs(r.f * tp.nlp.f_scale - 12.5392881) <= 1e-5
+
+
+# -- failure paths ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_infeasible_problem(name):
+    tp = transcribed(InfeasibleTransfer)
+    r = BACKENDS[name]().solve(tp.nlp)
+    assert r.status == "infeasible", (r.status, r.message)
+    assert np.all(np.isfinite(r.x))
+    # the last iterate is kept: the best the controls can do is u = 1, x(1) = 1 < 5
+    # (a gap of 4, 0.8 in the scaled units of x, scale 5)
+    assert tp.nlp.violation(r.x) > 0.5
+    assert not np.allclose(r.x, tp.nlp.x0)
+
+
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_iteration_limit_keeps_last_iterate(name):
+    tp = transcribed(Brachistochrone)
+    r = BACKENDS[name](max_iter=2).solve(tp.nlp)
+    assert r.status == "max_iterations", (r.status, r.message)
+    assert r.iterations == 2
+    assert np.all(np.isfinite(r.x)) and not np.allclose(r.x, tp.nlp.x0)
+    assert r.f == pytest.approx(tp.nlp.functions.f(r.x), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(BACKENDS))
+def test_nan_from_the_dynamics(name):
+    """sqrt(x) with x driven negative: finite at the guess, NaN during the iterations."""
+    tp = transcribed(SqrtDrain)
+    assert np.all(np.isfinite(tp.nlp.functions.g(tp.nlp.x0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = BACKENDS[name]().solve(tp.nlp)
+    assert r.status == "numerical_error", (r.status, r.message)
+    assert np.all(np.isfinite(r.x)) and math.isfinite(r.f)
+    assert not np.allclose(r.x, tp.nlp.x0)          # the last (finite) iterate, not the guess
+
+
+def test_slsqp_status_map_is_total():
+    for mode in range(-1, 12):
+        assert map_status(mode, 0.0, 1e-6) in STATUSES
+    assert map_status(8, 1.0, 1e-6) == "infeasible"
+    assert map_status(8, 0.0, 1e-6) == "numerical_error"
+    assert map_status(9, 0.0, 1e-6) == "max_iterations"
