@@ -139,7 +139,6 @@ def test_sqp_bfgs_option_reaches_the_optimum():
     assert abs(r.f - ref.f) <= 1e-6 * abs(ref.f)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(BACKENDS))
 def test_quadrotor_condition_I_same_optimum_from_ipopt_point(name):
     """Quadrotor condition I, LG 20 nodes: started at IPOPT's solution both backends confirm it.

@@ -34,7 +34,7 @@ import scipy.sparse as sp
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
-from .qp import INF, OsqpSubproblem, Pattern, refine
+from .qp import INF, OsqpSubproblem, Pattern, newton_on_active_set, refine
 
 
 class _Evaluator:
@@ -127,6 +127,9 @@ class Sqp(Backend):
         OSQP iteration limit per QP (default 20000).
     soc : bool
         Second-order correction (default True).
+    newton_step : bool
+        On the active set the regularised QP found, use the exact-Hessian step when
+        the KKT matrix has the right inertia (default True).
     max_wall_time : float or None
     expand : bool
         Use SX (expanded) functions (default True).
@@ -141,7 +144,7 @@ class Sqp(Backend):
     returns_multipliers = True
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
-                       "soc": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
+                       "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
                        "print_level": 0}
 
     # ------------------------------------------------------------------------------------
@@ -407,6 +410,15 @@ class Sqp(Backend):
                 eps_qp = max(1e-10, eps_qp * 1e-3)
                 x_ws, y_ws = sol.d, sol.y
             total_qp_iter += qp_iter
+            newton = False
+            if sol.refined and o["newton_step"] and (rho_used > 0 or delta > 0 or lm > 0):
+                # the regularised QP found the active set; on it, take the exact-Hessian step
+                # when that is a local QP minimiser (inertia test) -> Newton's convergence
+                # despite the full-space convexification
+                ns = newton_on_active_set(Hfull, grad, Aop, l_qp, u_qp, refine.last_active)
+                if ns is not None:
+                    sol.d, sol.y = ns
+                    newton = True
             use_elastic = False
             if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
                 use_elastic = True
@@ -446,7 +458,7 @@ class Sqp(Backend):
                 nu = max(nu, nu_el)
                 s_lin = s1
             else:
-                d, y = sol.d, al_true_y(sol.d, sol.y)
+                d, y = (sol.d, sol.y) if newton else (sol.d, al_true_y(sol.d, sol.y))
                 s_lin = 0.0
             d = np.clip(x + d, lbx, ubx) - x
 
@@ -553,7 +565,7 @@ class Sqp(Backend):
             err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
             step = float(np.abs(s_vec).max(initial=0.0))
             log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
-                       f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{' soc' if soc_used else ''}"
+                       f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
                        f"{' el' if use_elastic else ''}")
             if int(o["print_level"]) > 0:
                 print(log[-1])

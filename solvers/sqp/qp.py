@@ -194,9 +194,61 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
             if res <= 1e-8 * sc:
                 yn[(act_side == 1) & (yn < 0)] = 0.0
                 yn[(act_side == -1) & (yn > 0)] = 0.0
+                refine.last_active = act_side.copy()
                 return dn, yn, True
             return d, y, False
         act_side[wrong] = 0
         act_side[viol_up] = 1
         act_side[viol_lo] = -1
     return d, y, False
+
+
+refine.last_active = None
+
+
+def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
+                         act_side: np.ndarray, tol: float = 1e-9, max_dense: int = 3000):
+    """The exact-Hessian QP step on a given active set, if it is a local QP minimiser.
+
+    Solves the KKT system with the unregularised Hessian ``H`` on the rows of
+    ``act_side`` and accepts the result only if it is primal feasible, the
+    multipliers have the right signs, and the KKT matrix has the inertia
+    ``(n, |active|, 0)`` (reduced Hessian positive definite; dense LDL^T).
+    Returns ``(d, y)`` or ``None``.
+    """
+    import scipy.linalg as sla
+
+    n = H.shape[0]
+    act = np.flatnonzero(act_side != 0)
+    if n + len(act) > max_dense:
+        return None
+    Aa = A[act]
+    b = np.where(act_side[act] == 1, u[act], l[act])
+    K = sp.bmat([[sp.csc_matrix(H), Aa.T], [Aa, None]], format="csc").toarray()
+    try:
+        lu, dmat, _ = sla.ldl(K)
+    except Exception:  # noqa: BLE001
+        return None
+    ev = np.linalg.eigvalsh(dmat) if dmat.size else np.zeros(0)
+    if np.sum(ev > 0) != n or np.sum(ev < 0) != len(act):
+        return None
+    rhs = np.concatenate([-q, b])
+    try:
+        sol = sla.solve(K, rhs, assume_a="sym")
+    except Exception:  # noqa: BLE001
+        return None
+    if not np.all(np.isfinite(sol)):
+        return None
+    d = sol[:n]
+    y = np.zeros(A.shape[0])
+    y[act] = sol[n:]
+    Ad = A @ d
+    sc = 1.0 + np.abs(rhs).max(initial=0.0)
+    inact = act_side == 0
+    if np.any(inact & (Ad > u + tol * (1 + np.abs(u)))) or np.any(inact & (Ad < l - tol * (1 + np.abs(l)))):
+        return None
+    if np.any((act_side == 1) & (y < -tol * sc)) or np.any((act_side == -1) & (y > tol * sc)):
+        return None
+    y[(act_side == 1) & (y < 0)] = 0.0
+    y[(act_side == -1) & (y > 0)] = 0.0
+    return d, y
