@@ -175,7 +175,9 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
         rhs = np.concatenate([-q, b])
         try:
             with np.errstate(all="ignore"):
-                sol = spla.spsolve(K, rhs)
+                # splu raises on an exactly singular KKT matrix (spsolve would warn and then
+                # call BLAS with a singular factor)
+                sol = spla.splu(K).solve(rhs)
         except Exception:  # noqa: BLE001 - singular KKT: give up refining
             return d, y, False
         if not np.all(np.isfinite(sol)):
