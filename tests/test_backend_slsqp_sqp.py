@@ -131,12 +131,16 @@ def test_sqp_sets_up_osqp_once(monkeypatch):
     assert calls["update"] >= r.iterations
 
 
-def test_sqp_bfgs_option_reaches_the_optimum():
-    tp = transcribed(BrysonDenham)
-    r = Sqp(hessian="bfgs", max_iter=200).solve(tp.nlp)
-    ref = ipopt_result(BrysonDenham)
+@pytest.mark.parametrize("opts", [{"hessian": "bfgs"}, {"convexify": "delta"}, {"expand": False}],
+                         ids=["bfgs", "delta-only", "mx-functions"])
+def test_sqp_options_reach_the_optimum(opts):
+    """Damped BFGS, delta*I-only convexification (linear convergence) and MX functions."""
+    tp = transcribed(Brachistochrone)
+    r = Sqp(max_iter=400, **opts).solve(tp.nlp)
+    ref = ipopt_result(Brachistochrone)
     assert r.status == "optimal", r.message
     assert abs(r.f - ref.f) <= 1e-6 * abs(ref.f)
+    assert r.stats["kkt_error"] <= 1e-8
 
 
 @pytest.mark.parametrize("name", sorted(BACKENDS))

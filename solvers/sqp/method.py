@@ -129,7 +129,8 @@ class Sqp(Backend):
         Second-order correction (default True).
     newton_step : bool
         On the active set the regularised QP found, use the exact-Hessian step when
-        the KKT matrix has the right inertia (default True).
+        the KKT matrix has the right inertia and no Levenberg-Marquardt damping is in
+        force (default True).
     max_wall_time : float or None
     expand : bool
         Use SX (expanded) functions (default True).
@@ -411,7 +412,7 @@ class Sqp(Backend):
                 x_ws, y_ws = sol.d, sol.y
             total_qp_iter += qp_iter
             newton = False
-            if sol.refined and o["newton_step"] and (rho_used > 0 or delta > 0 or lm > 0):
+            if sol.refined and o["newton_step"] and (rho_used > 0 or delta > 0) and lm == 0.0:
                 # the regularised QP found the active set; on it, take the exact-Hessian step
                 # when that is a local QP minimiser (inertia test) -> Newton's convergence
                 # despite the full-space convexification
@@ -544,7 +545,7 @@ class Sqp(Backend):
             # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
             # short step, shrink it after a full step the merit accepted without correction
             if step_alpha < 0.5:
-                lm = max(1e-4 * hscale, 4.0 * lm)
+                lm = min(max(1e-4 * hscale, 4.0 * lm), 1e8 * hscale)
             elif step_alpha == 1.0:
                 lm = lm / 4.0 if lm > 1e-9 * hscale else 0.0
             s_vec = x_new - x

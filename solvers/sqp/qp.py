@@ -235,8 +235,13 @@ def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.
     if np.sum(ev > 0) != n or np.sum(ev < 0) != len(act):
         return None
     rhs = np.concatenate([-q, b])
+    import warnings
+
     try:
-        sol = sla.solve(K, rhs, assume_a="sym")
+        with warnings.catch_warnings():
+            # an ill-conditioned KKT matrix gives a meaningless step: reject it
+            warnings.simplefilter("error", sla.LinAlgWarning)
+            sol = sla.solve(K, rhs, assume_a="sym")
     except Exception:  # noqa: BLE001
         return None
     if not np.all(np.isfinite(sol)):
