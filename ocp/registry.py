@@ -34,6 +34,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "ipopt": "solvers.ipopt:Ipopt",
         "pyomo": "solvers.pyomo_backend:PyomoBackend",
         "scp": "solvers.scp:SCP",
+        "slsqp": "solvers.slsqp:Slsqp",
+        "sqp": "solvers.sqp:Sqp",
     },
     "problems": {
         "quadrotor": "problems.quadrotor:Quadrotor",
