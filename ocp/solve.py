@@ -174,11 +174,15 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
 
     model = compile_problem(prob)
     tp = plugins.transcribe(tr, model, guess)
+    if callable(getattr(backend, "check", None)):
+        backend.check(tp.nlp)          # declared capabilities against this NLP, before solving
     result = plugins.run_backend(backend, tp.nlp, progress)
     wall = time.perf_counter() - t_start
     sol = tp.solution(result, wall_time=wall)
     sol.stats["transcription_options"] = str(tr.describe())
     sol.stats["solver_options"] = str(backend.describe())
+    if not getattr(backend, "returns_multipliers", True):
+        sol.stats["costates"] = f"unavailable: solver {getattr(backend, 'name', backend)!r} returns no multipliers"
     for t, data in reversed(inverse):
         sol = plugins.invert_transform(t, sol, data)
     if inverse:

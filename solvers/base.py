@@ -40,6 +40,8 @@ class Backend:
     needs_hessian: bool = False
     handles_bounds: bool = True
     returns_multipliers: bool = False
+    #: largest NLP this backend accepts (dense methods), None for no limit
+    max_variables: int | None = None
     option_defaults: dict[str, Any] = {}
     passthrough_options: bool = False
 
@@ -57,6 +59,32 @@ class Backend:
                     f"{', '.join(sorted(self.option_defaults)) or 'none'}",
                     UnknownOptionWarning, stacklevel=3,
                 )
+
+    def check(self, nlp: NLP) -> None:
+        """Check the declared capabilities against ``nlp`` before solving.
+
+        Raises
+        ------
+        SolverError
+            When this backend cannot take the NLP (the message names the backend and the fix).
+        """
+        import numpy as np
+
+        from ocp.errors import SolverError
+
+        if not self.handles_bounds and (np.isfinite(nlp.lbx).any() or np.isfinite(nlp.ubx).any()):
+            raise SolverError(
+                f"solver {self.name!r} does not handle variable bounds, but this NLP has "
+                f"{int(np.isfinite(nlp.lbx).sum() + np.isfinite(nlp.ubx).sum())} finite bounds; "
+                "use a backend that does (e.g. 'ipopt')"
+            )
+        limit = self.options.get("max_variables", self.max_variables)
+        if limit is not None and nlp.n > int(limit):
+            raise SolverError(
+                f"solver {self.name!r} works with dense matrices and accepts at most {int(limit)} "
+                f"variables; this NLP has {nlp.n}. Use 'ipopt' or 'sqp' (sparse), fewer nodes, or "
+                f"raise the limit with the option max_variables=..."
+            )
 
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         """Solve ``nlp``; never raise for a solver failure (return a status instead)."""

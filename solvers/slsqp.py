@@ -92,8 +92,9 @@ class Slsqp(Backend):
     handles_bounds = True
     returns_multipliers = True
     dense = True
+    max_variables = 3000    # SLSQP factorises dense (n x n) matrices every iteration
     option_defaults = {"tol": 1e-10, "max_iter": 500, "feas_tol": 1e-6, "max_wall_time": None,
-                       "expand": True}
+                       "expand": True, "max_variables": 3000}
 
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         from scipy.optimize import minimize

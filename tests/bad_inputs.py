@@ -220,4 +220,22 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
         C("file-absent", "a solution file that does not exist",
           lambda: ocp.load_solution(f"{tmpdir}/does-not-exist.json"), SolutionFileError,
           ("no solution file",)),
+    ] + _capability_cases()
+
+
+def _capability_cases():
+    from problems.quadrotor import Quadrotor
+    from ocp.errors import SolverError
+
+    class NoBounds(Tripwire):
+        name = "no-bounds"
+        handles_bounds = False
+
+    return [
+        Case("backend-no-bounds", "a backend without bound handling on a bounded NLP",
+             lambda: ocp.solve(make(), solver=NoBounds(), nodes=4), SolverError,
+             ("'no-bounds' does not handle variable bounds",)),
+        Case("slsqp-too-large", "SLSQP (dense) on an NLP above its size limit",
+             lambda: ocp.solve(Quadrotor(), solver="slsqp", nodes=10, intervals=20), SolverError,
+             ("'slsqp'", "at most 3000", "max_variables")),
     ]
