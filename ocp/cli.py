@@ -1,7 +1,8 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet] [--mesh-tol EPS]
+[--max-mesh-iter N]`` and ``ocp list``.
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -45,6 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
+    s.add_argument("--mesh-tol", type=float, default=None, metavar="EPS",
+                   help="refine the mesh (ph, Patterson-Hager-Rao 2015) until every interval error <= EPS")
+    s.add_argument("--max-mesh-iter", type=int, default=None, metavar="N",
+                   help="maximum mesh-refinement iterations (default 10)")
     sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     return p
 
@@ -107,6 +112,24 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+_MESH_KEYS = ("iteration", "intervals", "nodes", "max_error", "final_time", "nlp_iterations",
+              "n_variables", "wall_time_s", "status")
+
+
+def _mesh_table(sol):
+    from rich.table import Table
+
+    st = sol.stats
+    table = Table(title=f"mesh refinement: {st.get('mesh_stop_reason')} "
+                        f"(tolerance {st.get('mesh_tolerance'):g}, {st.get('mesh_total_iterations')} NLP "
+                        f"iterations, {st.get('mesh_total_time_s', 0.0):.2f} s)")
+    for col in _MESH_KEYS:
+        table.add_column(col)
+    for h in sol.mesh_history:
+        table.add_row(*(f"{h[k]:.3e}" if k == "max_error" else _fmt(h[k]) for k in _MESH_KEYS))
+    return table
+
+
 def cmd_solve(args) -> int:
     from . import registry
     from .params import parse_params
@@ -120,11 +143,14 @@ def cmd_solve(args) -> int:
     try:
         sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
                     intervals=args.intervals, solver=args.solver, options=opts,
-                    transforms=args.transform or None, progress=live if live.enabled else None)
+                    transforms=args.transform or None, progress=live if live.enabled else None,
+                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter)
     finally:
         live.close()
     summary = sol.summary()
     data = {k: summary.get(k) for k in JSON_KEYS}
+    if sol.mesh_history is not None:
+        data["mesh_history"] = [{k: h[k] for k in _MESH_KEYS} for h in sol.mesh_history]
     if args.json:
         _write_json(data, args.json)
     if args.plot:
@@ -144,6 +170,8 @@ def cmd_solve(args) -> int:
                 table.add_row("note", "large propagation error: the control interpolant does not "
                               "reproduce the trajectory (refine the mesh)")
         Console().print(table)
+        if sol.mesh_history is not None:
+            Console().print(_mesh_table(sol))
         if args.plot:
             Console().print(f"figures written to {args.plot}/")
     if not sol.success:

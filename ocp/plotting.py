@@ -28,7 +28,9 @@ def plot_solution(sol, directory) -> list[str]:
     Always: ``states.png`` and ``controls.png`` (nodes and interpolant).  When
     the problem declares ``plot_groups`` (e.g. ``{"position": [...], "speed":
     [...]}``) one figure per group (``position.png``, ``speed.png``, ...), and
-    with ``trajectory_3d`` a 3-D trajectory (``trajectory_3d.png``).
+    with ``trajectory_3d`` a 3-D trajectory (``trajectory_3d.png``).  After
+    mesh refinement, ``mesh_history.png`` (error per interval over time for
+    each mesh iteration).
     """
     plt = _plt()
     out = Path(directory)
@@ -89,4 +91,34 @@ def plot_solution(sol, directory) -> list[str]:
         ax.set_xlabel(tri[0]); ax.set_ylabel(tri[1]); ax.set_zlabel(tri[2])
         ax.set_title(f"3-D trajectory - {title}", fontsize=9)
         save(fig, "trajectory_3d.png")
+
+    if getattr(sol, "mesh_history", None):
+        save(mesh_history_figure(sol.mesh_history, title), "mesh_history.png")
     return written
+
+
+def mesh_history_figure(history, title: str = ""):
+    """Error per interval over the time axis, one step curve per mesh iteration."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    cmap = plt.get_cmap("viridis")
+    n = len(history)
+    for i, h in enumerate(history):
+        tb = np.asarray(h["time_boundaries"], float)
+        e = np.asarray(h["errors"], float)
+        if e.size == 0 or not np.isfinite(e).any():
+            continue
+        e = np.maximum(e, 1e-17)
+        ax.step(tb, np.r_[e, e[-1]], where="post", color=cmap(i / max(n - 1, 1)),
+                label=f"it {h['iteration']}: {h['intervals']} intervals, {h['nodes']} nodes")
+    tol = history[-1].get("tolerance")
+    if tol is not None:
+        ax.axhline(tol, color="r", ls="--", lw=1, label="tolerance")
+    ax.set_yscale("log")
+    ax.set_xlabel("t")
+    ax.set_ylabel("relative interval error")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(f"mesh history - {title}", fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -148,6 +148,19 @@ class Solution:
         return _NamedArrays({n: self.costate_values[:, i] for i, n in enumerate(self.state_names)})
 
     @property
+    def mesh_history(self) -> list[dict] | None:
+        """One dict per mesh-refinement iteration (None without refinement).
+
+        Keys: ``iteration``, ``intervals``, ``degrees``, ``boundaries`` (tau),
+        ``time_boundaries``, ``errors`` (per interval), ``max_error``, ``nodes``,
+        ``n_variables``, ``n_constraints``, ``nlp_iterations``, ``build_time_s``,
+        ``solve_time_s``, ``wall_time_s``, ``status``, ``objective``,
+        ``final_time``, ``warm_start`` (see :mod:`ocp.mesh_refinement`).
+        Stored in ``extras["mesh_history"]``, so :meth:`save` keeps it.
+        """
+        return self.extras.get("mesh_history")
+
+    @property
     def t_controls(self) -> np.ndarray:
         """Times of the collocation points (where the control variables live)."""
         return self.t[self.colloc_index]

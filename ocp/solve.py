@@ -108,7 +108,9 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
           options: dict | None = None, transcription_options: dict | None = None,
           transforms: Sequence[Any] | None = None, guess: dict | None = None,
           progress: Callable[[int, float, float, dict], None] | None = None,
-          verify: bool = True, **solver_options: Any):
+          verify: bool = True, mesh_tolerance: float | None = None,
+          max_mesh_iterations: int | None = None, mesh_options: dict | None = None,
+          **solver_options: Any):
     """Solve an optimal control problem by direct transcription.
 
     Parameters
@@ -138,11 +140,28 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         Called each iteration as ``progress(iteration, objective, infeasibility, extras)``.
     verify : bool
         Run the a-posteriori check (default True).
+    mesh_tolerance : float, optional
+        When given, refine the mesh (ph scheme of Patterson, Hager & Rao 2015,
+        see :mod:`ocp.mesh_refinement`) until every interval's relative error
+        estimate is <= this; ``nodes``/``intervals``/``mesh`` are the initial mesh.
+    max_mesh_iterations : int, optional
+        Maximum number of mesh iterations (default 10).
+    mesh_options : dict, optional
+        Other refinement options: ``min_degree``, ``max_degree``,
+        ``max_intervals``, ``warm_start``, ``extra_points``.
 
     Returns
     -------
     Solution
     """
+    if mesh_tolerance is not None or max_mesh_iterations is not None or mesh_options:
+        from .mesh_refinement import solve_refined
+
+        return solve_refined(problem, transcription, nodes, solver, intervals, mesh, options,
+                             transcription_options, transforms, guess, progress, verify,
+                             mesh_tolerance=1e-6 if mesh_tolerance is None else mesh_tolerance,
+                             max_mesh_iterations=max_mesh_iterations, mesh_options=mesh_options,
+                             **solver_options)
     t_start = time.perf_counter()
     user_problem = resolve_problem(problem)
     dm = getattr(user_problem, "default_method", None)

@@ -1,0 +1,377 @@
+"""hp (ph) mesh refinement with a-posteriori error estimates per mesh interval.
+
+Two parts:
+
+* :func:`interval_errors` -- the relative state error of each mesh interval of
+  a :class:`ocp.Solution`, in the style of Patterson & Rao (2014) and
+  Patterson, Hager & Rao (2015): on interval ``k`` with ``N_k`` collocation
+  points take ``M = N_k + 1`` Legendre-Gauss-Radau points ``s_1 = -1 < ... <
+  s_M`` (plus ``s_{M+1} = +1``), evaluate the interval's state polynomial
+  ``X`` and control interpolant ``U`` there, and integrate the dynamics
+  independently with the LGR integration matrix::
+
+      Xhat(s_{j+1}) = X(s_1) + (h_k / 2) sum_l I_{jl} f(X(s_l), U(s_l), t(s_l)),   j = 1..M
+
+      e_ij = |Xhat_i(s_j) - X_i(s_j)| / (1 + max_j |X_i(s_j)|),     e_k = max_ij e_ij.
+
+  It uses only the solution's segments (state and control polynomials), so it
+  works for every pseudospectral transcription (LG, LGR, ...).
+
+* :func:`solve_refined` -- the ph loop of Patterson, Hager & Rao (2015), "A ph
+  mesh refinement method for optimal control", Optimal Control Applications and
+  Methods 36(4):398-421.  For every interval with ``e_k > eps``::
+
+      P_k = ceil(log_{N_k}(e_k / eps))                 (degree increase)
+      if N_k + P_k <= N_max:   N_k <- N_k + P_k
+      else:                    split into B_k = max(ceil((N_k + P_k) / N_min), 2)
+                               equal sub-intervals with N_min points each
+
+  and stops when every interval meets ``eps`` (or at ``max_mesh_iterations`` /
+  ``max_intervals``).  Each new NLP is warm started from the previous
+  solution's interpolant evaluated at the new nodes (primal variables).
+
+:func:`ocp.solve` delegates here when ``mesh_tolerance`` is given.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import MethodOptionError, OcpWarning
+
+#: GPOPS-II's default initial mesh: 10 intervals of 4 collocation points.
+DEFAULT_INITIAL_INTERVALS = 10
+DEFAULT_INITIAL_NODES = 4
+
+
+@dataclass
+class MeshOptions:
+    """Parameters of the ph scheme (Patterson, Hager & Rao 2015).
+
+    Attributes
+    ----------
+    tolerance : float
+        ``eps``: the mesh is accepted when every interval error is <= eps.
+    max_iterations : int
+        Maximum number of NLP solves (mesh iterations, the first mesh included).
+    min_degree, max_degree : int
+        ``N_min`` and ``N_max``: bounds on the collocation points per interval;
+        split intervals get ``N_min`` points.
+    max_intervals : int
+        Refinement stops (with a warning) rather than exceed this many intervals.
+    warm_start : bool
+        Start each NLP from the previous solution interpolated onto the new mesh
+        (otherwise from the problem's default guess).
+    extra_points : int
+        The error estimate uses ``N_k + extra_points`` LGR points (paper: 1).
+    """
+
+    tolerance: float = 1e-6
+    max_iterations: int = 10
+    min_degree: int = 3
+    max_degree: int = 10
+    max_intervals: int = 500
+    warm_start: bool = True
+    extra_points: int = 1
+
+    def check(self) -> None:
+        if not (isinstance(self.tolerance, (int, float)) and math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise MethodOptionError(f"mesh_tolerance must be a positive number, got {self.tolerance!r}")
+        for name, lo in (("max_iterations", 1), ("min_degree", 2), ("max_degree", 2),
+                         ("max_intervals", 1), ("extra_points", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise MethodOptionError(f"mesh option {name} must be a whole number >= {lo}, got {v!r}")
+        if self.max_degree < self.min_degree:
+            raise MethodOptionError(
+                f"mesh option max_degree ({self.max_degree}) must be >= min_degree ({self.min_degree})")
+
+
+# --------------------------------------------------------------------------- #
+# error estimate
+# --------------------------------------------------------------------------- #
+def integration_matrix(s: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """``I[j, l] = int_{s_0}^{targets_j} ell_l(x) dx`` for the Lagrange basis on ``s``.
+
+    Exact (Gauss-Legendre with ``len(s)`` points on each ``[s_0, target]``).
+    """
+    from transcriptions.nodes import interpolation_matrix, legendre_gauss
+
+    s = np.asarray(s, float)
+    xg, wg = legendre_gauss(len(s))
+    out = np.zeros((len(targets), len(s)))
+    a = s[0]
+    for j, b in enumerate(targets):
+        half = 0.5 * (b - a)
+        y = a + (xg + 1.0) * half
+        out[j] = (wg * half) @ interpolation_matrix(s, y)
+    return out
+
+
+def _segment_values(times, values, tt, a, b):
+    from transcriptions.nodes import interpolation_matrix
+
+    values = np.asarray(values, float)
+    if len(times) == 1:
+        return np.repeat(values[:1], len(tt), axis=0)
+    span = (b - a) if b > a else 1.0
+    xs = 2.0 * (np.asarray(times, float) - a) / span - 1.0
+    ys = 2.0 * (np.asarray(tt, float) - a) / span - 1.0
+    return interpolation_matrix(xs, ys) @ values
+
+
+def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
+    """Relative state error of each mesh interval of ``sol`` (see the module docstring).
+
+    Parameters
+    ----------
+    sol : Solution
+        A solved problem (its segments carry the state/control polynomials).
+    model : ProblemModel, optional
+        The compiled problem (default: the one attached to ``sol``).
+    extra_points : int
+        The estimate uses ``N_k + extra_points`` LGR points on an interval with
+        ``N_k`` collocation points.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        ``e_k`` for each interval.
+    """
+    from transcriptions.nodes import legendre_gauss_radau
+
+    model = model if model is not None else sol.model
+    if model is None:
+        raise MethodOptionError("interval_errors needs the compiled problem: sol.attach(ocp.compile_problem(p))")
+    nx, nu = len(sol.state_names), len(sol.control_names)
+    P = np.asarray(sol.parameter_values, float)
+    errors = np.zeros(len(sol.segments))
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for k, seg in enumerate(sol.segments):
+        n_k = max(len(seg.control_times), 1)
+        M = n_k + int(extra_points)
+        if M not in cache:
+            s, _ = legendre_gauss_radau(M)
+            cache[M] = (s, integration_matrix(s, np.r_[s[1:], 1.0]))
+        s, I = cache[M]
+        a, b = seg.t_start, seg.t_end
+        h = b - a
+        ts = a + (s + 1.0) * 0.5 * h
+        te = np.r_[ts, b]
+        X = _segment_values(seg.state_times, seg.state_values, te, a, b)          # (M+1, nx)
+        if nu and len(seg.control_times):
+            U = _segment_values(seg.control_times, seg.control_values, ts, a, b)
+            U = np.clip(U, sol.u_lo, sol.u_up)
+        else:
+            U = np.zeros((M, nu))
+        F = np.asarray(model.dynamics.map(M)(X[:M].T, U.T, ts[None, :], np.tile(P[:, None], (1, M))),
+                       float).T                                                    # (M, nx)
+        Xhat = X[0][None, :] + 0.5 * h * (I @ F)                                   # at s_2..s_M, +1
+        denom = 1.0 + np.abs(X).max(axis=0)
+        e = np.abs(Xhat - X[1:]) / denom[None, :]
+        errors[k] = float(e.max()) if e.size else 0.0
+    return errors
+
+
+# --------------------------------------------------------------------------- #
+# the ph scheme
+# --------------------------------------------------------------------------- #
+def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray,
+              opts: MeshOptions) -> tuple[np.ndarray, list[int]]:
+    """One mesh update of Patterson, Hager & Rao (2015).
+
+    Parameters
+    ----------
+    boundaries : ndarray, shape (K+1,)
+        Interval boundaries (any increasing coordinates, e.g. tau in [-1, 1]).
+    degrees : sequence of int
+        Collocation points per interval ``N_k``.
+    errors : ndarray, shape (K,)
+        Interval errors ``e_k``.
+
+    Returns
+    -------
+    (new_boundaries, new_degrees)
+    """
+    eps = opts.tolerance
+    nb = [float(boundaries[0])]
+    nd: list[int] = []
+    for k, (n_k, e_k) in enumerate(zip(degrees, errors)):
+        a, b = float(boundaries[k]), float(boundaries[k + 1])
+        if not (e_k > eps):          # meets the tolerance (NaN counts as failing below)
+            if math.isfinite(e_k):
+                nb.append(b); nd.append(int(n_k))
+                continue
+        base = max(int(n_k), 2)
+        ratio = e_k / eps if math.isfinite(e_k) else 1e12
+        P = max(1, math.ceil(math.log(ratio) / math.log(base)))
+        if n_k + P <= opts.max_degree:
+            nb.append(b); nd.append(int(n_k) + P)
+        else:
+            B = max(math.ceil((n_k + P) / opts.min_degree), 2)
+            edges = np.linspace(a, b, B + 1)[1:]
+            nb.extend(float(x) for x in edges)
+            nd.extend([opts.min_degree] * B)
+    nb[-1] = float(boundaries[-1])
+    return np.asarray(nb), nd
+
+
+def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], boundaries: np.ndarray) -> np.ndarray:
+    """The normalised times tau of all points of a mesh (as Transcription.layout orders them)."""
+    tr = transcription_cls(nodes=list(degrees), mesh=list(np.diff(boundaries)), **options)
+    tau = []
+    for k, n in enumerate(tr.degrees):
+        pts = tr.scheme(n).points
+        b0, b1 = tr.boundaries[k], tr.boundaries[k + 1]
+        tau.append(b0 + (pts + 1.0) * 0.5 * (b1 - b0))
+    return np.unique(np.concatenate(tau))
+
+
+def guess_from_solution(sol, tau: np.ndarray) -> dict[str, Any]:
+    """A guess dict (Transcription.initial_guess format) from ``sol`` at normalised times ``tau``."""
+    t = sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5
+    v = sol.interpolate(t)
+    return {"t": t, "t0": float(sol.t0), "tf": float(sol.tf),
+            "states": {n: np.asarray(a) for n, a in v["states"].items()},
+            "controls": {n: np.asarray(a) for n, a in v["controls"].items()},
+            "parameters": dict(sol.parameters)}
+
+
+def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
+                  solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
+                  options: dict | None = None, transcription_options: dict | None = None,
+                  transforms: Sequence[Any] | None = None, guess: dict | None = None,
+                  progress=None, verify: bool = True, mesh_tolerance: float = 1e-6,
+                  max_mesh_iterations: int | None = None, mesh_options: dict | None = None,
+                  **solver_options: Any):
+    """Solve with ph mesh refinement (Patterson, Hager & Rao 2015); see the module docstring.
+
+    The arguments are those of :func:`ocp.solve`; ``nodes``/``intervals``/``mesh``
+    give the initial mesh (default: 10 intervals of 4 points, GPOPS-II's default).
+    ``mesh_options`` holds the other :class:`MeshOptions` fields (``min_degree``,
+    ``max_degree``, ``max_intervals``, ``warm_start``, ``extra_points``).
+
+    Returns
+    -------
+    Solution
+        The solution on the final mesh, with ``sol.extras["mesh_errors"]`` (the
+        interval errors of that mesh), ``sol.extras["mesh_history"]`` (one dict
+        per mesh iteration, also ``sol.mesh_history``) and the stats
+        ``mesh_iterations``, ``mesh_converged``, ``mesh_total_iterations``,
+        ``mesh_total_time_s``.
+    """
+    from . import registry
+    from .solve import resolve_problem, solve
+
+    t_start = time.perf_counter()
+    mo = dict(mesh_options or {})
+    if max_mesh_iterations is not None:
+        mo["max_iterations"] = max_mesh_iterations
+    try:
+        opts = MeshOptions(tolerance=mesh_tolerance, **mo)
+    except TypeError as exc:
+        raise MethodOptionError(
+            f"unknown mesh option ({exc}); the mesh options are: "
+            "max_iterations, min_degree, max_degree, max_intervals, warm_start, extra_points") from None
+    opts.check()
+
+    user_problem = resolve_problem(problem)
+    dm = getattr(user_problem, "default_method", None)
+    if transcription is None:
+        transcription = dm.transcription if dm is not None else "lg"
+        if dm is not None:
+            merged = dict(dm.options)
+            merged.update(options or {})
+            options = merged
+    if solver is None:
+        solver = dm.solver if dm is not None else "ipopt"
+    t_opts = dict(transcription_options or {})
+    if isinstance(transcription, str):
+        tcls = registry.get("transcriptions", transcription)
+    elif isinstance(transcription, type):
+        tcls = transcription
+    else:   # a configured instance: its class, options and mesh
+        tcls = type(transcription)
+        t_opts = {**transcription.options, **t_opts}
+        if nodes is None and intervals is None and mesh is None:
+            nodes, mesh = list(transcription.degrees), list(np.diff(transcription.boundaries))
+    if nodes is None and intervals is None and mesh is None:
+        nodes, intervals = DEFAULT_INITIAL_NODES, DEFAULT_INITIAL_INTERVALS
+    start = tcls(nodes=nodes if nodes is not None else max(DEFAULT_INITIAL_NODES, opts.min_degree),
+                 intervals=intervals or 1, mesh=mesh, **t_opts)
+    boundaries = np.asarray(start.boundaries, float)
+    degrees = [int(d) for d in start.degrees]
+
+    history: list[dict[str, Any]] = []
+    sol = None
+    errors = np.zeros(0)
+    converged = False
+    stop_reason = "max_mesh_iterations"
+    current_guess = guess
+    for it in range(opts.max_iterations):
+        t_it = time.perf_counter()
+        sol_it = solve(user_problem, transcription=tcls, nodes=list(degrees), solver=solver,
+                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts,
+                       transforms=transforms, guess=current_guess, progress=progress, verify=False,
+                       **solver_options)
+        errors = interval_errors(sol_it, extra_points=opts.extra_points) if sol_it.success else \
+            np.full(len(degrees), math.nan)
+        wall = time.perf_counter() - t_it
+        t_bounds = sol_it.t0 + (sol_it.tf - sol_it.t0) * (boundaries + 1.0) * 0.5
+        history.append({
+            "iteration": it, "intervals": len(degrees), "degrees": list(degrees),
+            "boundaries": [float(x) for x in boundaries], "time_boundaries": [float(x) for x in t_bounds],
+            "errors": [float(e) for e in errors], "max_error": float(np.max(errors)) if errors.size else math.nan,
+            "nodes": int(sum(degrees)), "n_variables": int(sol_it.stats.get("n_variables", 0)),
+            "n_constraints": int(sol_it.stats.get("n_constraints", 0)),
+            "nlp_iterations": int(sol_it.stats.get("iterations", 0)),
+            "build_time_s": float(sol_it.stats.get("build_time_s", math.nan)),
+            "solve_time_s": float(sol_it.stats.get("solve_time_s", math.nan)),
+            "wall_time_s": float(wall), "status": sol_it.status,
+            "objective": float(sol_it.objective), "final_time": float(sol_it.tf),
+            "warm_start": bool(it > 0 and opts.warm_start), "tolerance": float(opts.tolerance),
+        })
+        sol = sol_it
+        if not sol_it.success:
+            stop_reason = f"NLP status {sol_it.status}"
+            break
+        if np.all(errors <= opts.tolerance):
+            converged, stop_reason = True, "tolerance met"
+            break
+        if it == opts.max_iterations - 1:
+            break
+        new_b, new_d = ph_update(boundaries, degrees, errors, opts)
+        if len(new_d) > opts.max_intervals:
+            stop_reason = f"max_intervals ({opts.max_intervals}) would be exceeded"
+            break
+        if opts.warm_start:
+            current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, new_d, new_b))
+        boundaries, degrees = new_b, new_d
+
+    assert sol is not None
+    total = time.perf_counter() - t_start
+    sol.extras["mesh_errors"] = np.asarray(errors, float)
+    sol.extras["mesh_history"] = history
+    sol.stats.update({
+        "mesh_iterations": len(history), "mesh_converged": bool(converged),
+        "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
+        "mesh_total_iterations": int(sum(h["nlp_iterations"] for h in history)),
+        "mesh_total_time_s": float(total), "wall_time_s": float(total),
+        "mesh_options": str(opts.__dict__),
+    })
+    if not converged:
+        warnings.warn(
+            f"mesh refinement of {user_problem.name!r} stopped after {len(history)} mesh iteration(s) "
+            f"({stop_reason}) with max interval error {history[-1]['max_error']:.3g} > mesh_tolerance "
+            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_degree or loosen the tolerance",
+            OcpWarning, stacklevel=3,
+        )
+    if verify and sol.success:
+        sol.verify()
+    return sol
