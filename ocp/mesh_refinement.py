@@ -35,6 +35,7 @@ Two parts:
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 import warnings
@@ -45,9 +46,13 @@ import numpy as np
 
 from .errors import MethodOptionError, OcpWarning
 
+_log = logging.getLogger("ocp.mesh")
+
 #: GPOPS-II's default initial mesh: 10 intervals of 4 collocation points.
 DEFAULT_INITIAL_INTERVALS = 10
 DEFAULT_INITIAL_NODES = 4
+#: MUMPS ordering used for IPOPT inside the loop unless the caller sets ``mumps_pivot_order``.
+QAMD = 6
 
 
 @dataclass
@@ -291,6 +296,13 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             options = merged
     if solver is None:
         solver = dm.solver if dm is not None else "ipopt"
+    solver_options = dict(solver_options)
+    given = {**(options or {}), **solver_options}
+    if (solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")) \
+            and "mumps_pivot_order" not in given:
+        # QAMD (quasi-dense rows: the free final time couples every node): measured in
+        # benchmarks/mesh_scaling.py, the KKT factorisation then grows ~linearly with the mesh
+        solver_options["mumps_pivot_order"] = QAMD
     t_opts = dict(transcription_options or {})
     if isinstance(transcription, str):
         tcls = registry.get("transcriptions", transcription)
@@ -337,6 +349,10 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             "objective": float(sol_it.objective), "final_time": float(sol_it.tf),
             "warm_start": bool(it > 0 and opts.warm_start), "tolerance": float(opts.tolerance),
         })
+        h = history[-1]
+        _log.info("mesh iteration %d: %d intervals, %d nodes, max error %.3e, tf %.8g, %d NLP iterations, "
+                  "%.2f s (%s)", it, h["intervals"], h["nodes"], h["max_error"], h["final_time"],
+                  h["nlp_iterations"], h["wall_time_s"], h["status"])
         sol = sol_it
         if not sol_it.success:
             stop_reason = f"NLP status {sol_it.status}"

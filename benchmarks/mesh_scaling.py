@@ -1,0 +1,161 @@
+"""How NLP build time, solve time and memory grow with the mesh; warm vs cold mesh refinement.
+
+Part 1 solves the quadrotor (condition I, omega_max 750) with LG on uniform
+multi-interval meshes of ``--degree`` points per interval, from 100 to 2000
+total collocation points, each size in a fresh subprocess (so the peak
+resident memory, ``resource.getrusage``, belongs to that size alone), and fits
+``quantity ~ nodes^p`` by least squares in log-log (the target is p <= 1.2).
+
+Part 2 refines three problems (brachistochrone, double integrator, quadrotor)
+with the ph scheme twice in the same run, once
+warm started from the previous mesh's solution and once cold (every NLP from
+the problem's default guess), and prints the ratio of total NLP iterations.
+
+    PYTHONPATH=$PWD python benchmarks/mesh_scaling.py [--sizes 100,200,500,1000,2000]
+        [--degree 5] [--pivot-order 6] [--mesh-tol 1e-1] [--skip-scaling] [--skip-warm]
+
+Wall times on a shared machine include waiting for a core; the CPU times
+(``time.process_time``) are the ones to fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+def child(nodes: int, degree: int, pivot_order: int) -> dict:
+    import resource
+    import tracemalloc
+
+    import ocp
+    from ocp.model import compile_problem
+    from problems.quadrotor import Quadrotor
+    from solvers.ipopt import Ipopt
+    from transcriptions.lg import LG
+
+    model = compile_problem(Quadrotor())
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    K = nodes // degree
+    tracemalloc.start()
+    t, c = time.perf_counter(), time.process_time()
+    tp = LG(nodes=degree, intervals=K).transcribe(model)
+    build, build_cpu = time.perf_counter() - t, time.process_time() - c
+    py_peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    t = time.perf_counter()
+    fn = tp.nlp.functions
+    derivs = time.perf_counter() - t
+    jnnz, hnnz = fn.jac_sparsity.nnz(), fn.hess_sparsity.nnz()
+    c = time.process_time()
+    res = Ipopt(mumps_pivot_order=pivot_order).solve(tp.nlp)
+    solve_cpu = time.process_time() - c
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    sol = tp.solution(res)
+    return {"nodes": K * degree, "intervals": K, "n_variables": tp.nlp.n, "n_constraints": tp.nlp.m,
+            "jac_nnz": jnnz, "hess_nnz": hnnz, "build_s": build, "build_cpu_s": build_cpu,
+            "derivatives_s": derivs, "solve_cpu_s": solve_cpu,
+            "solve_cpu_per_iteration_s": solve_cpu / max(res.iterations, 1),
+            "solve_s": res.solve_time, "iterations": res.iterations,
+            "per_iteration_s": res.solve_time / max(res.iterations, 1),
+            "tf": sol.tf, "status": res.status, "rss_delta_mb": (rss1 - rss0) / 1024.0,
+            "rss_peak_mb": rss1 / 1024.0, "build_python_peak_mb": py_peak / 2**20}
+
+
+def fit(x, y) -> float:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = (x > 0) & (y > 0)
+    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+
+
+def scaling(sizes, degree, pivot_order):
+    rows = []
+    for n in sizes:
+        env = dict(os.environ, PYTHONPATH=ROOT)
+        out = subprocess.run([sys.executable, __file__, "--child", str(n), "--degree", str(degree),
+                              "--pivot-order", str(pivot_order)],
+                             capture_output=True, text=True, env=env, cwd=ROOT, check=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        rows.append(r)
+        print(f"  nodes {r['nodes']:5d} ({r['intervals']:4d} x {degree}): vars {r['n_variables']:6d}  "
+              f"jac nnz {r['jac_nnz']:7d}  hess nnz {r['hess_nnz']:6d}  build {r['build_s']:.3f} s  "
+              f"solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU ({r['iterations']} it, "
+              f"{r['solve_cpu_per_iteration_s'] * 1e3:.1f} ms CPU/it)  "
+              f"RSS +{r['rss_delta_mb']:.0f} MB  tf {r['tf']:.5f} ({r['status']})", flush=True)
+    x = [r["nodes"] for r in rows]
+    print("\nfitted exponents p in quantity ~ nodes^p (target <= 1.2):")
+    for key in ("n_variables", "jac_nnz", "hess_nnz", "build_s", "build_cpu_s", "derivatives_s", "solve_s",
+                "solve_cpu_s", "per_iteration_s", "solve_cpu_per_iteration_s", "iterations",
+                "rss_delta_mb", "build_python_peak_mb"):
+        print(f"  {key:22s} p = {fit(x, [r[key] for r in rows]):.3f}")
+    return rows
+
+
+def warm_vs_cold(tol: float, max_iter: int):
+    import ocp
+    from problems.brachistochrone import Brachistochrone
+    from problems.double_integrator import DoubleIntegrator
+    from problems.quadrotor import Quadrotor
+
+    cases = [("brachistochrone", Brachistochrone, {"nodes": 4, "intervals": 2}, 1e-8),
+             ("double-integrator", DoubleIntegrator, {"nodes": 4, "mesh": [0.27, 0.41, 0.32]}, 1e-6),
+             ("quadrotor", Quadrotor, {}, tol)]
+    tot = {"warm": 0, "cold": 0}
+    for name, cls, mesh, eps in cases:
+        out = {}
+        for mode in ("warm", "cold"):
+            t = time.perf_counter()
+            sol = ocp.solve(cls(), "lg", mesh_tolerance=eps, max_mesh_iterations=max_iter,
+                            mesh_options={"warm_start": mode == "warm"}, verify=False, **mesh)
+            wall = time.perf_counter() - t
+            out[mode] = sol
+            print(f"  {name} to {eps:g}, {mode}: objective {sol.objective:.10g}  mesh iterations "
+                  f"{sol.stats['mesh_iterations']}  converged {sol.stats['mesh_converged']}  total NLP "
+                  f"iterations {sol.stats['mesh_total_iterations']}  wall {wall:.1f} s", flush=True)
+            for h in sol.mesh_history:
+                print(f"     it {h['iteration']}: {h['intervals']:3d} intervals {h['nodes']:4d} nodes  "
+                      f"max error {h['max_error']:.2e}  tf {h['final_time']:.8f}  "
+                      f"{h['nlp_iterations']:4d} NLP it  {h['wall_time_s']:.1f} s", flush=True)
+        w, c = (out[m].stats["mesh_total_iterations"] for m in ("warm", "cold"))
+        tot["warm"] += w
+        tot["cold"] += c
+        print(f"  {name}: warm/cold total NLP iterations {w}/{c} = {w / c:.2f}", flush=True)
+    print(f"  all cases: warm/cold total NLP iterations {tot['warm']}/{tot['cold']} = "
+          f"{tot['warm'] / tot['cold']:.2f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--child", type=int, default=None)
+    ap.add_argument("--degree", type=int, default=5)
+    ap.add_argument("--sizes", default="100,200,500,1000,2000")
+    ap.add_argument("--pivot-order", type=int, default=6,
+                    help="IPOPT mumps_pivot_order (6 = QAMD, the refinement loop's default; 7 = IPOPT's auto)")
+    ap.add_argument("--mesh-tol", type=float, default=1e-1, help="quadrotor mesh tolerance")
+    ap.add_argument("--max-mesh-iter", type=int, default=8)
+    ap.add_argument("--skip-scaling", action="store_true")
+    ap.add_argument("--skip-warm", action="store_true")
+    a = ap.parse_args(argv)
+    if a.child is not None:
+        print(json.dumps(child(a.child, a.degree, a.pivot_order)))
+        return
+    if not a.skip_scaling:
+        print(f"quadrotor condition I, LG {a.degree} points per interval, IPOPT mumps_pivot_order "
+              f"{a.pivot_order} (one subprocess per size)")
+        scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order)
+    if not a.skip_warm:
+        print("\nph refinement: warm vs cold starts (same run)")
+        warm_vs_cold(a.mesh_tol, a.max_mesh_iter)
+
+
+if __name__ == "__main__":
+    main()
