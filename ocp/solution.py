@@ -155,7 +155,7 @@ class Solution:
         ``time_boundaries``, ``errors`` (per interval), ``max_error``, ``nodes``,
         ``n_variables``, ``n_constraints``, ``nlp_iterations``, ``build_time_s``,
         ``solve_time_s``, ``wall_time_s``, ``status``, ``objective``,
-        ``final_time``, ``warm_start`` (see :mod:`ocp.mesh_refinement`).
+        ``final_time``, ``warm_start``, ``tolerance`` (see :mod:`ocp.mesh_refinement`).
         Stored in ``extras["mesh_history"]``, so :meth:`save` keeps it.
         """
         return self.extras.get("mesh_history")

@@ -12,6 +12,7 @@ import ocp
 from ocp.mesh_refinement import (MeshOptions, guess_from_solution, integration_matrix, interval_errors,
                                  ph_update, _scheme_points)
 from ocp.model import compile_problem
+from problems.brachistochrone import Brachistochrone as Brach
 from problems.double_integrator import DoubleIntegrator
 from problems.quadrotor import Quadrotor
 from transcriptions.lg import LG
@@ -132,3 +133,32 @@ def test_quadrotor_multi_interval_reaches_the_best_optimum(K):
     sol = ocp.solve(Quadrotor(), "lg", nodes=4, intervals=K, verify=False)
     assert sol.success
     assert abs(sol.tf - 12.563) < 5e-3
+
+
+def _private_lgr():
+    """A minimal LGR scheme (test only): the loop must work for any pseudospectral Transcription."""
+    from transcriptions.base import Scheme, Transcription
+    from transcriptions.nodes import differentiation_matrix_at
+
+    class _LGR(Transcription):
+        name = "lgr-test"
+        default_nodes = 10
+        min_nodes = 1
+
+        def scheme(self, n):
+            x, w = legendre_gauss_radau(n)                 # n points, x[0] = -1
+            support = np.r_[x, 1.0]
+            D = differentiation_matrix_at(support, x)      # n x (n+1)
+            return Scheme(support, np.r_[np.ones(n, bool), False], D, np.eye(n), w,
+                          np.ones(n + 1, bool))
+    return _LGR
+
+
+def test_refinement_works_for_another_pseudospectral_scheme():
+    lgr = _private_lgr()
+    uniform = ocp.solve(Brach(), lgr, nodes=12, intervals=1, verify=False)
+    assert abs(uniform.tf - 1.8016031) < 1e-6        # the private scheme is a working LGR
+    sol = ocp.solve(DoubleIntegrator(), lgr, nodes=4, mesh=[0.27, 0.41, 0.32], mesh_tolerance=1e-6,
+                    max_mesh_iterations=25)
+    assert sol.stats["mesh_converged"] and sol.transcription == "lgr-test"
+    assert abs(sol.tf - 2.0) < 1e-6
