@@ -162,3 +162,17 @@ def test_refinement_works_for_another_pseudospectral_scheme():
                     max_mesh_iterations=25)
     assert sol.stats["mesh_converged"] and sol.transcription == "lgr-test"
     assert abs(sol.tf - 2.0) < 1e-6
+
+
+@pytest.mark.slow
+def test_quadrotor_refinement_keeps_the_best_optimum():
+    # default initial mesh 10 x 4, tolerance 1e-6, two mesh iterations (the full run is in
+    # docs/mesh-refinement.md: on this bang-bang problem the error decays only algebraically)
+    with pytest.warns(ocp.OcpWarning, match="max_mesh_iterations"):
+        sol = ocp.solve(Quadrotor(), "lg", mesh_tolerance=1e-6, max_mesh_iterations=2, verify=False)
+    hist = sol.mesh_history
+    assert not sol.stats["mesh_converged"] and sol.stats["mesh_stop_reason"] == "max_mesh_iterations"
+    assert [h["intervals"] for h in hist][0] == 10 and hist[1]["intervals"] > 30   # split (h)
+    assert hist[1]["max_error"] < hist[0]["max_error"]
+    assert all(abs(h["final_time"] - 12.563) < 2e-2 for h in hist)
+    assert abs(sol.tf - 12.563) < 5e-3 and sol.success
