@@ -12,7 +12,7 @@ warm started from the previous mesh's solution and once cold (every NLP from
 the problem's default guess), and prints the ratio of total NLP iterations.
 
     PYTHONPATH=$PWD python benchmarks/mesh_scaling.py [--sizes 100,200,500,1000,2000]
-        [--degree 5] [--pivot-order 6] [--mesh-tol 1e-1] [--skip-scaling] [--skip-warm]
+        [--degree 5] [--pivot-order 6] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
 
 Wall times on a shared machine include waiting for a core; the CPU times
 (``time.process_time``) are the ones to fit.
@@ -106,15 +106,15 @@ def warm_vs_cold(tol: float, max_iter: int):
     from problems.double_integrator import DoubleIntegrator
     from problems.quadrotor import Quadrotor
 
-    cases = [("brachistochrone", Brachistochrone, {"nodes": 4, "intervals": 2}, 1e-8),
-             ("double-integrator", DoubleIntegrator, {"nodes": 4, "mesh": [0.27, 0.41, 0.32]}, 1e-6),
-             ("quadrotor", Quadrotor, {}, tol)]
+    cases = [("brachistochrone", Brachistochrone, {"nodes": 4, "intervals": 2}, 1e-8, 10),
+             ("double-integrator", DoubleIntegrator, {"nodes": 4, "mesh": [0.27, 0.41, 0.32]}, 1e-6, 25),
+             ("quadrotor", Quadrotor, {}, tol, max_iter)]
     tot = {"warm": 0, "cold": 0}
-    for name, cls, mesh, eps in cases:
+    for name, cls, mesh, eps, iters in cases:
         out = {}
         for mode in ("warm", "cold"):
             t = time.perf_counter()
-            sol = ocp.solve(cls(), "lg", mesh_tolerance=eps, max_mesh_iterations=max_iter,
+            sol = ocp.solve(cls(), "lg", mesh_tolerance=eps, max_mesh_iterations=iters,
                             mesh_options={"warm_start": mode == "warm"}, verify=False, **mesh)
             wall = time.perf_counter() - t
             out[mode] = sol
@@ -140,8 +140,8 @@ def main(argv=None):
     ap.add_argument("--sizes", default="100,200,500,1000,2000")
     ap.add_argument("--pivot-order", type=int, default=6,
                     help="IPOPT mumps_pivot_order (6 = QAMD, the refinement loop's default; 7 = IPOPT's auto)")
-    ap.add_argument("--mesh-tol", type=float, default=1e-1, help="quadrotor mesh tolerance")
-    ap.add_argument("--max-mesh-iter", type=int, default=8)
+    ap.add_argument("--mesh-tol", type=float, default=1e-6, help="quadrotor mesh tolerance")
+    ap.add_argument("--max-mesh-iter", type=int, default=3, help="quadrotor mesh iterations")
     ap.add_argument("--skip-scaling", action="store_true")
     ap.add_argument("--skip-warm", action="store_true")
     a = ap.parse_args(argv)
