@@ -1,8 +1,7 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet] [--mesh-tol EPS]
-[--max-mesh-iter N]`` and ``ocp list``.
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]`` and ``ocp list``.
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -42,14 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solver option, repeatable (e.g. tol=1e-10)")
     s.add_argument("--transform", action="append", default=[], metavar="NAME",
                    help="problem transform, repeatable, applied in order")
-    s.add_argument("--json", metavar="PATH|-", help="write the result summary as JSON ('-' for stdout)")
-    s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
-    s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
-    s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
     s.add_argument("--mesh-tol", type=float, default=None, metavar="EPS",
                    help="refine the mesh (ph, Patterson-Hager-Rao 2015) until every interval error <= EPS")
     s.add_argument("--max-mesh-iter", type=int, default=None, metavar="N",
                    help="maximum mesh-refinement iterations (default 10)")
+    s.add_argument("--json", metavar="PATH|-", help="write the result summary as JSON ('-' for stdout)")
+    s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
+    s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
+    s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
     sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     return p
 
