@@ -298,11 +298,14 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         solver = dm.solver if dm is not None else "ipopt"
     solver_options = dict(solver_options)
     given = {**(options or {}), **solver_options}
-    if (solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")) \
-            and "mumps_pivot_order" not in given:
-        # QAMD (quasi-dense rows: the free final time couples every node): measured in
-        # benchmarks/mesh_scaling.py, the KKT factorisation then grows ~linearly with the mesh
-        solver_options["mumps_pivot_order"] = QAMD
+    if solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt"):
+        if "mumps_pivot_order" not in given:
+            # QAMD (quasi-dense rows: the free final time couples every node): measured in
+            # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
+            solver_options["mumps_pivot_order"] = QAMD
+        if "tol" not in given:
+            # the estimate cannot see below the NLP's own accuracy: solve 100x tighter than eps
+            solver_options["tol"] = min(1e-8, 1e-2 * float(mesh_tolerance))
     t_opts = dict(transcription_options or {})
     if isinstance(transcription, str):
         tcls = registry.get("transcriptions", transcription)
