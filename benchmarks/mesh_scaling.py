@@ -80,7 +80,9 @@ def fit(x, y) -> float:
 def scaling(sizes, degree, pivot_order):
     rows = []
     for n in sizes:
-        env = dict(os.environ, PYTHONPATH=ROOT)
+        # one thread: CPU time of spinning BLAS/OpenMP threads on a shared machine is not work
+        env = dict(os.environ, PYTHONPATH=ROOT, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+                   MKL_NUM_THREADS="1")
         out = subprocess.run([sys.executable, __file__, "--child", str(n), "--degree", str(degree),
                               "--pivot-order", str(pivot_order)],
                              capture_output=True, text=True, env=env, cwd=ROOT, check=True)
