@@ -122,10 +122,12 @@ def _mesh_table(sol):
     table = Table(title=f"mesh refinement: {st.get('mesh_stop_reason')} "
                         f"(tolerance {st.get('mesh_tolerance'):g}, {st.get('mesh_total_iterations')} NLP "
                         f"iterations, {st.get('mesh_total_time_s', 0.0):.2f} s)")
-    for col in _MESH_KEYS:
-        table.add_column(col)
+    heads = ("it", "intervals", "nodes", "max error", "final time", "NLP it", "variables", "s", "status")
+    for col in heads:
+        table.add_column(col, no_wrap=True)
+    fmt = {"max_error": "{:.2e}", "final_time": "{:.10g}", "wall_time_s": "{:.2f}"}
     for h in sol.mesh_history:
-        table.add_row(*(f"{h[k]:.3e}" if k == "max_error" else _fmt(h[k]) for k in _MESH_KEYS))
+        table.add_row(*(fmt[k].format(h[k]) if k in fmt else _fmt(h[k]) for k in _MESH_KEYS))
     return table
 
 
@@ -170,7 +172,7 @@ def cmd_solve(args) -> int:
                               "reproduce the trajectory (refine the mesh)")
         Console().print(table)
         if sol.mesh_history is not None:
-            Console().print(_mesh_table(sol))
+            Console(width=120).print(_mesh_table(sol))
         if args.plot:
             Console().print(f"figures written to {args.plot}/")
     if not sol.success:
