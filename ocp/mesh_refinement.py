@@ -28,7 +28,12 @@ Two parts:
 
   and stops when every interval meets ``eps`` (or at ``max_mesh_iterations`` /
   ``max_intervals``).  Each new NLP is warm started from the previous
-  solution's interpolant evaluated at the new nodes (primal variables).
+  solution's interpolant evaluated at the new nodes (primal variables; the
+  multipliers are not transferred).  With IPOPT the loop uses
+  ``tol = min(1e-8, eps / 100)`` and ``mumps_pivot_order = 6`` (QAMD) unless
+  the caller sets them.  With ``transforms`` the warm-start guess is built from
+  the (inverted) user-problem solution, so it assumes the transforms keep the
+  state/control names and the time axis.
 
 :func:`ocp.solve` delegates here when ``mesh_tolerance`` is given.
 """
