@@ -12,7 +12,7 @@ warm started from the previous mesh's solution and once cold (every NLP from
 the problem's default guess), and prints the ratio of total NLP iterations.
 
     PYTHONPATH=$PWD python benchmarks/mesh_scaling.py [--sizes 100,200,500,1000,2000]
-        [--degree 5] [--pivot-order 6] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
+        [--degree 5] [--pivot-order 6] [--pivtol 1e-8] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
 
 Wall times on a shared machine include waiting for a core; the CPU times
 (``time.process_time``) are the ones to fit.
@@ -33,7 +33,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def child(nodes: int, degree: int, pivot_order: int) -> dict:
+def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None) -> dict:
     import resource
     import tracemalloc
 
@@ -57,7 +57,8 @@ def child(nodes: int, degree: int, pivot_order: int) -> dict:
     derivs = time.perf_counter() - t
     jnnz, hnnz = fn.jac_sparsity.nnz(), fn.hess_sparsity.nnz()
     c = time.process_time()
-    res = Ipopt(mumps_pivot_order=pivot_order).solve(tp.nlp)
+    extra = {} if pivtol is None else {"mumps_pivtol": pivtol}
+    res = Ipopt(mumps_pivot_order=pivot_order, **extra).solve(tp.nlp)
     solve_cpu = time.process_time() - c
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     sol = tp.solution(res)
@@ -77,14 +78,15 @@ def fit(x, y) -> float:
     return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
-def scaling(sizes, degree, pivot_order):
+def scaling(sizes, degree, pivot_order, pivtol=None):
     rows = []
     for n in sizes:
         # one thread: CPU time of spinning BLAS/OpenMP threads on a shared machine is not work
         env = dict(os.environ, PYTHONPATH=ROOT, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                    MKL_NUM_THREADS="1")
         out = subprocess.run([sys.executable, __file__, "--child", str(n), "--degree", str(degree),
-                              "--pivot-order", str(pivot_order)],
+                              "--pivot-order", str(pivot_order)]
+                             + ([] if pivtol is None else ["--pivtol", repr(pivtol)]),
                              capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
@@ -140,6 +142,8 @@ def main(argv=None):
     ap.add_argument("--child", type=int, default=None)
     ap.add_argument("--degree", type=int, default=5)
     ap.add_argument("--sizes", default="100,200,500,1000,2000")
+    ap.add_argument("--pivtol", type=float, default=None,
+                    help="IPOPT mumps_pivtol (default: IPOPT's 1e-6); 1e-8 removes most of the superlinear cost")
     ap.add_argument("--pivot-order", type=int, default=6,
                     help="IPOPT mumps_pivot_order (6 = QAMD, the refinement loop's default; 7 = IPOPT's auto)")
     ap.add_argument("--mesh-tol", type=float, default=1e-6, help="quadrotor mesh tolerance")
@@ -148,12 +152,12 @@ def main(argv=None):
     ap.add_argument("--skip-warm", action="store_true")
     a = ap.parse_args(argv)
     if a.child is not None:
-        print(json.dumps(child(a.child, a.degree, a.pivot_order)))
+        print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol)))
         return
     if not a.skip_scaling:
         print(f"quadrotor condition I, LG {a.degree} points per interval, IPOPT mumps_pivot_order "
-              f"{a.pivot_order} (one subprocess per size)")
-        scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order)
+              f"{a.pivot_order}, mumps_pivtol {a.pivtol or 'default'} (one subprocess per size)")
+        scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol)
     if not a.skip_warm:
         print("\nph refinement: warm vs cold starts (same run)")
         warm_vs_cold(a.mesh_tol, a.max_mesh_iter)

@@ -30,8 +30,8 @@ Two parts:
   ``max_intervals``).  Each new NLP is warm started from the previous
   solution's interpolant evaluated at the new nodes (primal variables; the
   multipliers are not transferred).  With IPOPT the loop uses
-  ``tol = min(1e-8, eps / 100)`` and ``mumps_pivot_order = 6`` (QAMD) unless
-  the caller sets them.  With ``transforms`` the warm-start guess is built from
+  ``tol = min(1e-8, eps / 100)``, ``mumps_pivot_order = 6`` (QAMD) and
+  ``mumps_pivtol = 1e-8`` unless the caller sets them.  With ``transforms`` the warm-start guess is built from
   the (inverted) user-problem solution, so it assumes the transforms keep the
   state/control names and the time axis.
 
@@ -58,6 +58,8 @@ DEFAULT_INITIAL_INTERVALS = 10
 DEFAULT_INITIAL_NODES = 4
 #: MUMPS ordering used for IPOPT inside the loop unless the caller sets ``mumps_pivot_order``.
 QAMD = 6
+#: MUMPS pivot tolerance used for IPOPT inside the loop unless the caller sets ``mumps_pivtol``.
+PIVTOL = 1e-8
 
 
 @dataclass
@@ -308,6 +310,11 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             # QAMD (quasi-dense rows: the free final time couples every node): measured in
             # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
             solver_options["mumps_pivot_order"] = QAMD
+        if "mumps_pivtol" not in given:
+            # less numerical pivoting: at 2000 quadrotor points IPOPT's 1e-6 made the later
+            # iterations ~10x dearer (fill-in), 1e-8 keeps the cost per iteration ~linear
+            # (benchmarks/mesh_scaling.py --pivtol); IPOPT raises it itself when needed
+            solver_options["mumps_pivtol"] = PIVTOL
         if "tol" not in given:
             # the estimate cannot see below the NLP's own accuracy: solve 100x tighter than eps
             solver_options["tol"] = min(1e-8, 1e-2 * float(mesh_tolerance))
