@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solver option, repeatable (e.g. tol=1e-10)")
     s.add_argument("--transform", action="append", default=[], metavar="NAME",
                    help="problem transform, repeatable, applied in order")
+    s.add_argument("--mesh-tol", type=float, default=None, metavar="EPS",
+                   help="refine the mesh (ph, Patterson-Hager-Rao 2015) until every interval error <= EPS")
+    s.add_argument("--max-mesh-iter", type=int, default=None, metavar="N",
+                   help="maximum mesh-refinement iterations (default 10)")
     s.add_argument("--json", metavar="PATH|-", help="write the result summary as JSON ('-' for stdout)")
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
@@ -114,6 +118,26 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+_MESH_KEYS = ("iteration", "intervals", "nodes", "max_error", "final_time", "nlp_iterations",
+              "n_variables", "wall_time_s", "status")
+
+
+def _mesh_table(sol):
+    from rich.table import Table
+
+    st = sol.stats
+    table = Table(title=f"mesh refinement: {st.get('mesh_stop_reason')} "
+                        f"(tolerance {st.get('mesh_tolerance'):g}, {st.get('mesh_total_iterations')} NLP "
+                        f"iterations, {st.get('mesh_total_time_s', 0.0):.2f} s)")
+    heads = ("it", "intervals", "nodes", "max error", "final time", "NLP it", "variables", "s", "status")
+    for col in heads:
+        table.add_column(col, no_wrap=True)
+    fmt = {"max_error": "{:.2e}", "final_time": "{:.10g}", "wall_time_s": "{:.2f}"}
+    for h in sol.mesh_history:
+        table.add_row(*(fmt[k].format(h[k]) if k in fmt else _fmt(h[k]) for k in _MESH_KEYS))
+    return table
+
+
 def cmd_solve(args) -> int:
     from . import registry
     from .params import parse_params
@@ -127,11 +151,14 @@ def cmd_solve(args) -> int:
     try:
         sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
                     intervals=args.intervals, solver=args.solver, options=opts,
-                    transforms=args.transform or None, progress=live if live.enabled else None)
+                    transforms=args.transform or None, progress=live if live.enabled else None,
+                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter)
     finally:
         live.close()
     summary = sol.summary()
     data = {k: summary.get(k) for k in JSON_KEYS}
+    if sol.mesh_history is not None:
+        data["mesh_history"] = [{k: h[k] for k in _MESH_KEYS} for h in sol.mesh_history]
     if args.json:
         _write_json(data, args.json)
     if args.plot:
@@ -154,6 +181,8 @@ def cmd_solve(args) -> int:
                 table.add_row("note", "large propagation error: the control interpolant does not "
                               "reproduce the trajectory (refine the mesh)")
         Console().print(table)
+        if sol.mesh_history is not None:
+            Console(width=120).print(_mesh_table(sol))
         if args.plot:
             Console().print(f"figures written to {args.plot}/")
     if not sol.success:
