@@ -12,6 +12,7 @@ from typing import Any, Callable, Sequence
 from . import plugins, registry
 from .errors import MethodOptionError, ProblemDefinitionError, UnknownNameError
 from .model import compile_problem
+from .progress import GuardedProgress, interrupted_result
 from .problem import OptimalControlProblem
 
 
@@ -195,7 +196,12 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     tp = plugins.transcribe(tr, model, guess)
     if callable(getattr(backend, "check", None)):
         backend.check(tp.nlp)          # declared capabilities against this NLP, before solving
-    result = plugins.run_backend(backend, tp.nlp, progress)
+    guard = GuardedProgress(progress)
+    try:
+        result = plugins.run_backend(backend, tp.nlp, guard if progress is not None else None)
+    except KeyboardInterrupt:
+        result = interrupted_result(tp.nlp, getattr(backend, "name", "backend"), guard)
+    result = guard.finish(result)
     wall = time.perf_counter() - t_start
     sol = tp.solution(result, wall_time=wall)
     sol.stats["transcription_options"] = str(tr.describe())

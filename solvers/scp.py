@@ -382,7 +382,11 @@ class SCP(Backend):
             kkt_scale = 1.0 + float(np.max(np.abs(grad), initial=0.0))
             tr_active = step >= 0.99 * r
             if progress is not None:
-                progress(it, f * nlp.f_scale, viol_k, {"radius": r, "step": step, "stationarity": stat})
+                try:
+                    progress(it, f * nlp.f_scale, viol_k, {"radius": r, "step": step, "stationarity": stat})
+                except KeyboardInterrupt:
+                    return result("interrupted", "solver 'scp': interrupted by the user", x, it,
+                                  lam_g, lam_x, {})
             if viol_k <= ftol and stat <= kkt_tol * kkt_scale and not tr_active:
                 log_lines.append(f"{it:5d} {f:14.8e} {viol_k:10.3e} {phi:12.6e} {step:10.3e} "
                                  f"{r:10.3e} {'kkt':>8s} {stat:9.2e}")

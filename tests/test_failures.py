@@ -122,3 +122,23 @@ def test_batch_of_20_with_3_broken_cases_completes():
         ("brachistochrone-2a", "error")]
     assert "RuntimeError: callback exploded" in bad[2].message
     assert all(np.all(np.isfinite(r.state_values)) for r in bad)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "slsqp", "sqp", "pyomo", "scp"])
+@pytest.mark.parametrize("exc", [ValueError("boom"), KeyboardInterrupt()], ids=["raises", "ctrl-c"])
+def test_callback_exception_and_interrupt_on_every_backend(solver, exc):
+    import warnings
+
+    def cb(it, f, inf, extras):
+        if it == 2:
+            raise exc
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = ocp.solve(Brachistochrone(), nodes=8, solver=solver, progress=cb, verify=False)
+    if isinstance(exc, KeyboardInterrupt):
+        assert s.status == "interrupted"
+    else:
+        assert s.status == "error" and "ValueError: boom" in s.message
+    assert s.stats["iterations"] >= 1          # the last iterate, not the initial point
+    assert np.all(np.isfinite(s.state_values))
