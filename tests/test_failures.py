@@ -142,3 +142,15 @@ def test_callback_exception_and_interrupt_on_every_backend(solver, exc):
         assert s.status == "error" and "ValueError: boom" in s.message
     assert s.stats["iterations"] >= 1          # the last iterate, not the initial point
     assert np.all(np.isfinite(s.state_values))
+
+
+def test_ipopt_status_table_maps_every_native_code():
+    """Restoration failure has no deterministic trigger here; its mapping is checked directly."""
+    from ocp.nlp import STATUSES
+    from solvers.ipopt import STATUS_MAP, map_status
+
+    assert map_status("Restoration_Failed") == "numerical_error"
+    assert map_status("Invalid_Number_Detected") == "numerical_error"
+    assert map_status("Infeasible_Problem_Detected") == "infeasible"
+    assert map_status("Something_New") == "error"          # unknown codes map to error
+    assert set(STATUS_MAP.values()) <= set(STATUSES)
