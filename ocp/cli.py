@@ -220,11 +220,13 @@ def cmd_list(args) -> int:
 
 
 def _plugin_warning_catcher(sink: list[str], show):
-    from .errors import PluginWarning
+    from .errors import OcpWarning, PluginWarning
 
     def catch(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, PluginWarning):
             sink.append(str(message))
+        elif issubclass(category, OcpWarning):   # our own warnings: one line, no source echo
+            sys.stderr.write(f"ocp: warning: {message}\n")
         else:
             show(message, category, filename, lineno, file, line)
 
