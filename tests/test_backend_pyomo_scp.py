@@ -27,21 +27,9 @@ from solvers.pyomo_backend import PyomoBackend, build_model
 from solvers.scp import SCP
 from transcriptions.lg import LG
 
-
-class LQ(ocp.OptimalControlProblem):
-    """x' = u, J = 1/2 int_0^1 x^2 + u^2, x(0) = 1: J* = tanh(1)/2."""
-
-    name = "lq"
-    states = [ocp.Variable("x")]
-    controls = [ocp.Variable("u")]
-    initial = {"x": 1.0}
-    tf = 1.0
-
-    def dynamics(self, x, u, t, p):
-        return u[0]
-
-    def running_cost(self, x, u, t, p):
-        return 0.5 * (x[0] ** 2 + u[0] ** 2)
+import analytic  # noqa: E402
+from analytic import LinearQuadratic  # noqa: E402
+from failing_problems import Infeasible  # noqa: E402
 
 
 class Brachistochrone(ocp.OptimalControlProblem):
@@ -61,38 +49,14 @@ class Brachistochrone(ocp.OptimalControlProblem):
         return tf
 
 
-class BrysonDenham(ocp.OptimalControlProblem):
-    """Benchmark 1, l = 1/9: J* = 4."""
+LQ = LinearQuadratic          # tests/analytic.py (name "lq")
+Unreachable = Infeasible      # tests/failing_problems.py: x(1) = 5 with |u| <= 1
+
+
+class BrysonDenham(analytic.BrysonDenham):
+    """Benchmark 1, l = 1/9: J* = 4 (tests/analytic.py, under the name the cases are keyed by)."""
 
     name = "bryson-denham"
-    states = [ocp.Variable("x", upper=1.0 / 9.0), ocp.Variable("v")]
-    controls = [ocp.Variable("u")]
-    initial = {"x": 0.0, "v": 1.0}
-    final = {"x": 0.0, "v": -1.0}
-    tf = 1.0
-
-    def dynamics(self, x, u, t, p):
-        return ca.vertcat(x[1], u[0])
-
-    def running_cost(self, x, u, t, p):
-        return 0.5 * u[0] ** 2
-
-
-class Unreachable(ocp.OptimalControlProblem):
-    """x' = u, |u| <= 1, x(0) = 0, x(1) = 5: infeasible."""
-
-    name = "unreachable"
-    states = [ocp.Variable("x")]
-    controls = [ocp.Variable("u", -1.0, 1.0)]
-    initial = {"x": 0.0}
-    final = {"x": 5.0}
-    tf = 1.0
-
-    def dynamics(self, x, u, t, p):
-        return u[0]
-
-    def running_cost(self, x, u, t, p):
-        return u[0] ** 2
 
 
 class NaNRegion(ocp.OptimalControlProblem):
