@@ -113,13 +113,16 @@ def warm_vs_cold(tol: float, max_iter: int):
     cases = [("brachistochrone", Brachistochrone, {"nodes": 4, "intervals": 2}, 1e-8, 10),
              ("double-integrator", DoubleIntegrator, {"nodes": 4, "mesh": [0.27, 0.41, 0.32]}, 1e-6, 25),
              ("quadrotor", Quadrotor, {}, tol, max_iter)]
-    tot = {"warm": 0, "cold": 0}
+    modes = {"warm": {"warm_start": True, "warm_start_multipliers": True},
+             "primal": {"warm_start": True, "warm_start_multipliers": False},
+             "cold": {"warm_start": False}}
+    tot = {m: 0 for m in modes}
     for name, cls, mesh, eps, iters in cases:
         out = {}
-        for mode in ("warm", "cold"):
+        for mode, mopts in modes.items():
             t = time.perf_counter()
             sol = ocp.solve(cls(), "lg", mesh_tolerance=eps, max_mesh_iterations=iters,
-                            mesh_options={"warm_start": mode == "warm"}, verify=False, **mesh)
+                            mesh_options=mopts, verify=False, **mesh)
             wall = time.perf_counter() - t
             out[mode] = sol
             print(f"  {name} to {eps:g}, {mode}: objective {sol.objective:.10g}  mesh iterations "
@@ -129,12 +132,14 @@ def warm_vs_cold(tol: float, max_iter: int):
                 print(f"     it {h['iteration']}: {h['intervals']:3d} intervals {h['nodes']:4d} nodes  "
                       f"max error {h['max_error']:.2e}  tf {h['final_time']:.8f}  "
                       f"{h['nlp_iterations']:4d} NLP it  {h['wall_time_s']:.1f} s", flush=True)
-        w, c = (out[m].stats["mesh_total_iterations"] for m in ("warm", "cold"))
-        tot["warm"] += w
-        tot["cold"] += c
-        print(f"  {name}: warm/cold total NLP iterations {w}/{c} = {w / c:.2f}", flush=True)
+        w, p, c = (out[m].stats["mesh_total_iterations"] for m in ("warm", "primal", "cold"))
+        for m in modes:
+            tot[m] += out[m].stats["mesh_total_iterations"]
+        print(f"  {name}: total NLP iterations warm (primal + multipliers) {w}, primal only {p}, cold {c}: "
+              f"warm/cold = {w / c:.2f}, primal/cold = {p / c:.2f}", flush=True)
     print(f"  all cases: warm/cold total NLP iterations {tot['warm']}/{tot['cold']} = "
-          f"{tot['warm'] / tot['cold']:.2f}")
+          f"{tot['warm'] / tot['cold']:.2f}; primal/cold {tot['primal']}/{tot['cold']} = "
+          f"{tot['primal'] / tot['cold']:.2f}")
 
 
 def main(argv=None):

@@ -28,8 +28,8 @@ Two parts:
 
   and stops when every interval meets ``eps`` (or at ``max_mesh_iterations`` /
   ``max_intervals``).  Each new NLP is warm started from the previous
-  solution's interpolant evaluated at the new nodes (primal variables; the
-  multipliers are not transferred).  With IPOPT the loop uses
+  solution's interpolant evaluated at the new nodes, and (option
+  ``warm_start_multipliers``) with its multipliers moved to the new mesh.  With IPOPT the loop uses
   ``tol = min(1e-8, eps / 100)``, ``mumps_pivot_order = 6`` (QAMD) and
   ``mumps_pivtol = 1e-8`` unless the caller sets them.  With ``transforms`` the warm-start guess is built from
   the (inverted) user-problem solution, so it assumes the transforms keep the
@@ -80,6 +80,12 @@ class MeshOptions:
     warm_start : bool
         Start each NLP from the previous solution interpolated onto the new mesh
         (otherwise from the problem's default guess).
+    warm_start_multipliers : bool
+        With ``warm_start``, also move the NLP multipliers to the new mesh
+        (:mod:`transcriptions.multipliers`: costates through the covector mapping,
+        path and bound multipliers as densities over the quadrature weights) and,
+        with IPOPT, use its warm-start options (``warm_start_init_point``), unless
+        the caller sets ``warm_start`` for the solver.  Skipped with transforms.
     extra_points : int
         The error estimate uses ``N_k + extra_points`` LGR points (paper: 1).
     """
@@ -90,6 +96,7 @@ class MeshOptions:
     max_degree: int = 10
     max_intervals: int = 500
     warm_start: bool = True
+    warm_start_multipliers: bool = True
     extra_points: int = 1
 
     def check(self) -> None:
@@ -290,7 +297,8 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     except TypeError as exc:
         raise MethodOptionError(
             f"unknown mesh option ({exc}); the mesh options are: "
-            "max_iterations, min_degree, max_degree, max_intervals, warm_start, extra_points") from None
+            "max_iterations, min_degree, max_degree, max_intervals, warm_start, warm_start_multipliers, "
+            "extra_points") from None
     opts.check()
 
     user_problem = resolve_problem(problem)
@@ -305,7 +313,8 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         solver = dm.solver if dm is not None else "ipopt"
     solver_options = dict(solver_options)
     given = {**(options or {}), **solver_options}
-    if solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt"):
+    is_ipopt = solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")
+    if is_ipopt:
         if "mumps_pivot_order" not in given:
             # QAMD (quasi-dense rows: the free final time couples every node): measured in
             # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
@@ -383,6 +392,11 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             break
         if opts.warm_start:
             current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, new_d, new_b))
+            data = getattr(sol_it, "_multiplier_data", None)
+            if opts.warm_start_multipliers and not transforms and data is not None:
+                current_guess["multipliers"] = data
+                if is_ipopt and "warm_start" not in given:
+                    solver_options["warm_start"] = True
         boundaries, degrees = new_b, new_d
 
     assert sol is not None

@@ -194,6 +194,8 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
 
     model = compile_problem(prob)
     tp = plugins.transcribe(tr, model, guess)
+    if guess and guess.get("multipliers") is not None and not inverse:
+        _warm_multipliers(tp, guess["multipliers"])
     if callable(getattr(backend, "check", None)):
         backend.check(tp.nlp)          # declared capabilities against this NLP, before solving
     guard = GuardedProgress(progress)
@@ -215,3 +217,18 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     if verify:
         sol.verify()
     return sol
+
+
+def _warm_multipliers(tp, data) -> None:
+    """Initial multipliers of ``tp.nlp`` from another mesh's solution (see
+    :mod:`transcriptions.multipliers`); skipped when the transcription has no layout for it."""
+    from transcriptions.multipliers import initial_multipliers
+
+    if getattr(tp, "layout", None) is None or not hasattr(tp.layout, "defect_rows"):
+        return
+    try:
+        tp.nlp.lam_g0, tp.nlp.lam_x0 = initial_multipliers(tp, data)
+    except Exception as exc:  # noqa: BLE001 - a warm start is an optimisation, never fatal
+        import logging
+
+        logging.getLogger("ocp.solve").info("multiplier warm start skipped: %s", exc)

@@ -513,6 +513,14 @@ class TranscribedProblem:
             # multipliers of the final-state bounds (physical units, L = f + lam_x^T x): for a
             # fixed final value this is the sensitivity of the objective to that value
             sol.extras["lam_x_final"] = np.asarray(lam_x, float)[lay.x_index[:, -1]].copy()
+        sol._multiplier_data = None
+        if lam_g is not None and lam_x is not None:
+            from .multipliers import multiplier_data
+
+            try:   # for warm starts on another mesh (mesh refinement); never fatal
+                sol._multiplier_data = multiplier_data(self, lam_g, lam_x, t0, tf)
+            except Exception:  # noqa: BLE001
+                sol._multiplier_data = None
         sol.attach(model)
         return sol
 
