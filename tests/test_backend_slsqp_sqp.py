@@ -112,8 +112,8 @@ def test_sqp_sets_up_osqp_once(monkeypatch):
     """The QP pattern is set up once; every iteration only updates values."""
     import osqp
 
-    calls = {"setup": 0, "update": 0}
-    setup, update = osqp.OSQP.setup, osqp.OSQP.update
+    calls = {"setup": 0, "update": 0, "solve": 0}
+    setup, update, solve = osqp.OSQP.setup, osqp.OSQP.update, osqp.OSQP.solve
 
     def counting_setup(self, *a, **k):
         calls["setup"] += 1
@@ -123,12 +123,19 @@ def test_sqp_sets_up_osqp_once(monkeypatch):
         calls["update"] += 1
         return update(self, *a, **k)
 
+    def counting_solve(self, *a, **k):
+        calls["solve"] += 1
+        return solve(self, *a, **k)
+
     monkeypatch.setattr(osqp.OSQP, "setup", counting_setup)
     monkeypatch.setattr(osqp.OSQP, "update", counting_update)
+    monkeypatch.setattr(osqp.OSQP, "solve", counting_solve)
     r = Sqp().solve(transcribed(Brachistochrone).nlp)
     assert r.status == "optimal" and r.iterations >= 3
     assert calls["setup"] == 1
-    assert calls["update"] >= r.iterations
+    # values are updated, never set up again; iterations whose previous active set still gives
+    # the QP's solution (exact KKT solve, flag "N" with 0 QP iterations) skip OSQP
+    assert calls["update"] >= 1 and calls["solve"] >= 1
 
 
 @pytest.mark.parametrize("opts", [{"hessian": "bfgs"}, {"convexify": "delta"}, {"expand": False}],

@@ -34,7 +34,8 @@ import scipy.sparse as sp
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
-from .qp import INF, OsqpSubproblem, Pattern, newton_on_active_set, refine
+from .qp import (INF, InertiaControl, OsqpSubproblem, Pattern, QPSolution, active_set_step,
+                 initial_active_set, is_positive_definite, refine)
 
 
 class _Evaluator:
@@ -75,32 +76,6 @@ def _single_threaded_blas():
 
         return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
-
-
-def _is_pd(M: sp.spmatrix) -> bool:
-    """Whether the symmetric matrix ``M`` is positive definite (Cholesky / LDL inertia)."""
-    n = M.shape[0]
-    if n <= 2000:
-        try:
-            np.linalg.cholesky(M.toarray())
-            return True
-        except np.linalg.LinAlgError:
-            return False
-    import scipy.sparse.linalg as spla
-
-    try:
-        lu = spla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    except RuntimeError:
-        return False
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        # row pivoting happened: fall back to the (slower) dense test
-        try:
-            np.linalg.cholesky(M.toarray())
-            return True
-        except np.linalg.LinAlgError:
-            return False
-    return bool(np.all(lu.U.diagonal() > 0))
 
 
 class Sqp(Backend):
@@ -267,6 +242,8 @@ class Sqp(Backend):
         y_prev = np.zeros(m + n)
         nan_streak = 0
         total_qp_iter = 0
+        act_prev = None                 # active set of the last step (for the exact step)
+        ictl = InertiaControl()         # inertia correction of the exact step
         err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
         status, native, message = None, None, ""
         acceptable_count = 0
@@ -303,123 +280,156 @@ class Sqp(Backend):
                 Hx = P_pat.scatter(P_pat.positions(iu[0], iu[1]), Hbfgs[iu])
             hscale = max(1.0, float(np.abs(Hfull.data).max(initial=0.0)))
 
-            # ---- convexification ----------------------------------------------------------
+            # ---- QP data ------------------------------------------------------------------
             l_qp = np.concatenate([lbg - g, lbx - x])
             u_qp = np.concatenate([ubg - g, ubx - x])
             l_qp[:m][~np.isfinite(lbg)] = -INF
             u_qp[:m][~np.isfinite(ubg)] = INF
             l_qp[m:][~np.isfinite(lbx)] = -INF
             u_qp[m:][~np.isfinite(ubx)] = INF
-            q = grad.copy()
-            Px = Hx.copy()
-            Preg = Hfull
-            delta = 0.0
-            rho_used = 0.0
-            eps_pd = 1e-10 * hscale
-            if Hbfgs is None and not _is_pd(Hfull + eps_pd * sp.identity(n, format="csc")):
-                added = False
-                if use_al:
-                    # equality rows, and the rows/bounds active in the previous QP that the
-                    # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
-                    # so the QP solution is the Newton step; for a bound the iterate sits on
-                    # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
-                    yg, yx = y_prev[:m], y_prev[m:]
-                    on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
-                    on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
-                    act_lo_g = (yg < 0) & on_lo_g
-                    act_up_g = (yg > 0) & on_up_g
-                    act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
-                    act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
-                    wg = (eq_g | act_lo_g | act_up_g).astype(float)
-                    wx = (fixed_x | act_lo_x | act_up_x).astype(float)
-                    tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
-                    tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
-                    tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
-                    tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
-                    JW = sp.diags(np.sqrt(wg)) @ J
-                    B = (JW.T @ JW).tocsc() + sp.diags(wx)
-                    rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
-                    tiny = 1e-9 * hscale * sp.identity(n, format="csc")
-                    for _ in range(4):
-                        M = Hfull + rho * B + tiny
-                        if _is_pd(M + eps_pd * sp.identity(n, format="csc")):
-                            added = True
-                            break
-                        rho *= 10.0
-                    if not added:
-                        # negative curvature inside the null space: keep a moderate AL term
-                        # (it removes the curvature across the constraints) and add delta I
-                        rho = 10.0 * hscale
-                    rho_al = rho_used = rho
-                    base = Hfull + rho * B + tiny
-                    Mu = sp.triu(rho * B + tiny).tocoo()
-                    Px = Hx + P_pat.scatter(P_pat.positions(Mu.row, Mu.col), Mu.data)
-                    q = grad - rho * (J.T @ (wg * tgt_g) + wx * tgt_x)
-                    Preg = base
-                else:
-                    base = Hfull
-                if not added:
-                    delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
-                    while not _is_pd(base + (delta + eps_pd) * sp.identity(n, format="csc")):
-                        delta *= 8.0
-                        if delta > 1e20:
-                            break
-                    delta_last = delta
-                    Px = Px.copy()
-                    Px[diag_pos] += delta
-                    Preg = base + delta * sp.identity(n, format="csc")
-            else:
-                delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
-
-            def al_true_y(dd, yy, sh=None):
-                """Multipliers of the QP without the augmented-Lagrangian term."""
-                if rho_used == 0.0:
-                    return yy
-                yy = yy.copy()
-                rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
-                yy[:m] += rho_used * wg * rg
-                yy[m:] += rho_used * wx * (dd - tgt_x)
-                return yy
-
-            if lm > 0:
-                # Levenberg-Marquardt term, grown after short steps (see the line search)
-                Px = Px.copy()
-                Px[diag_pos] += lm
-                Preg = Preg + lm * sp.identity(n, format="csc")
-
-            # ---- QP -----------------------------------------------------------------------
             Ax = A_values(J)
             Aop = A_pat.matrix.copy()
             Aop.data = Ax
-            # adaptive QP tolerance: with the exact refinement OSQP only has to find the
-            # active set, so start loose (tied to the KKT error) and tighten only when the
-            # refinement fails
-            eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
-            qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-            x_ws, y_ws = d_prev, y_prev
-            qp_iter = 0
-            while True:
-                qp.set_tolerance(eps_qp)
-                sol = qp.solve(x0=x_ws, y0=y_ws)
-                qp_iter += sol.iterations
-                if sol.status in ("solved", "inaccurate") and o["refine"]:
-                    d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
-                    if ok:
-                        sol.d, sol.y, sol.refined = d_r, y_r, True
-                if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
-                    break
-                eps_qp = max(1e-10, eps_qp * 1e-3)
-                x_ws, y_ws = sol.d, sol.y
-            total_qp_iter += qp_iter
+            # ---- exact step on the previous active set (no QP solve when it is the QP's) ---
+            # the KKT system of the active set with the exact Hessian (+ the smallest inertia-
+            # correcting delta I): when the previous QP's active set still gives a primal and
+            # dual feasible point of this QP, that is a local QP solution and OSQP is skipped
+            exact = None
             newton = False
-            if sol.refined and o["newton_step"] and (rho_used > 0 or delta > 0) and lm == 0.0:
-                # the regularised QP found the active set; on it, take the exact-Hessian step
-                # when that is a local QP minimiser (inertia test) -> Newton's convergence
-                # despite the full-space convexification
-                ns = newton_on_active_set(Hfull, grad, Aop, l_qp, u_qp, refine.last_active)
-                if ns is not None:
-                    sol.d, sol.y = ns
-                    newton = True
+            qp_iter = 0
+            if Hbfgs is None and o["newton_step"] and act_prev is not None:
+                exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, act_prev, m, ictl, shift=lm,
+                                        max_rounds=8)
+            if exact is not None:
+                sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
+                newton = True
+                rho_used = 0.0
+                q = grad
+            else:
+                q = grad.copy()
+                Px = Hx.copy()
+                Preg = Hfull
+                delta = 0.0
+                rho_used = 0.0
+                eps_pd = 1e-10 * hscale
+                if Hbfgs is None and not is_positive_definite(Hfull + eps_pd * sp.identity(n, format="csc")):
+                    added = False
+                    if use_al:
+                        # equality rows, and the rows/bounds active in the previous QP that the
+                        # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
+                        # so the QP solution is the Newton step; for a bound the iterate sits on
+                        # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
+                        yg, yx = y_prev[:m], y_prev[m:]
+                        on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
+                        on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
+                        act_lo_g = (yg < 0) & on_lo_g
+                        act_up_g = (yg > 0) & on_up_g
+                        act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
+                        act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
+                        wg = (eq_g | act_lo_g | act_up_g).astype(float)
+                        wx = (fixed_x | act_lo_x | act_up_x).astype(float)
+                        tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
+                        tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
+                        tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
+                        tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+                        JW = sp.diags(np.sqrt(wg)) @ J
+                        B = (JW.T @ JW).tocsc() + sp.diags(wx)
+                        rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
+                        tiny = 1e-9 * hscale * sp.identity(n, format="csc")
+                        for _ in range(4):
+                            M = Hfull + rho * B + tiny
+                            if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
+                                added = True
+                                break
+                            rho *= 10.0
+                        if not added:
+                            # negative curvature inside the null space: keep a moderate AL term
+                            # (it removes the curvature across the constraints) and add delta I
+                            rho = 10.0 * hscale
+                        rho_al = rho_used = rho
+                        base = Hfull + rho * B + tiny
+                        Mu = sp.triu(rho * B + tiny).tocoo()
+                        Px = Hx + P_pat.scatter(P_pat.positions(Mu.row, Mu.col), Mu.data)
+                        q = grad - rho * (J.T @ (wg * tgt_g) + wx * tgt_x)
+                        Preg = base
+                    else:
+                        base = Hfull
+                    if not added:
+                        delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
+                        while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
+                            delta *= 8.0
+                            if delta > 1e20:
+                                break
+                        delta_last = delta
+                        Px = Px.copy()
+                        Px[diag_pos] += delta
+                        Preg = base + delta * sp.identity(n, format="csc")
+                else:
+                    delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
+
+                def al_true_y(dd, yy, sh=None):
+                    """Multipliers of the QP without the augmented-Lagrangian term."""
+                    if rho_used == 0.0:
+                        return yy
+                    yy = yy.copy()
+                    rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
+                    yy[:m] += rho_used * wg * rg
+                    yy[m:] += rho_used * wx * (dd - tgt_x)
+                    return yy
+
+                if lm > 0:
+                    # Levenberg-Marquardt term, grown after short steps (see the line search)
+                    Px = Px.copy()
+                    Px[diag_pos] += lm
+                    Preg = Preg + lm * sp.identity(n, format="csc")
+
+                # ---- QP -----------------------------------------------------------------------
+                # adaptive QP tolerance: with the exact refinement OSQP only has to find the
+                # active set, so start loose (tied to the KKT error) and tighten only when the
+                # refinement fails
+                eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
+                qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
+                x_ws, y_ws = d_prev, y_prev
+                qp_iter = 0
+                while True:
+                    qp.set_tolerance(eps_qp)
+                    sol = qp.solve(x0=x_ws, y0=y_ws)
+                    qp_iter += sol.iterations
+                    if sol.status in ("solved", "inaccurate") and o["refine"]:
+                        d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+                        if ok:
+                            sol.d, sol.y, sol.refined = d_r, y_r, True
+                    if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+                        break
+                    eps_qp = max(1e-10, eps_qp * 1e-3)
+                    x_ws, y_ws = sol.d, sol.y
+                total_qp_iter += qp_iter
+                if o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
+                    # OSQP (on the convexified QP) found the active set; on it, take the
+                    # exact-Hessian step with the least inertia-correcting delta -> Newton's
+                    # convergence despite the full-space convexification
+                    start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
+                    exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm)
+                    if exact is None and int(o["print_level"]) > 1:
+                        print("     exact step rejected:", active_set_step.reason)
+                    floor = 1e-6 * hscale
+                    while exact is None and floor <= 0.11 * hscale:
+                        # the exact QP is too far from convex for the active-set iteration:
+                        # the least delta (from 1e-6 |H| up, 10x) at which it converges
+                        exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl,
+                                                shift=lm, max_rounds=6, delta_floor=floor)
+                        floor *= 10.0
+                    if exact is not None:
+                        sol.d, sol.y, sol.refined = exact[0], exact[1], True
+                        newton = True
+                    elif int(o["print_level"]) > 1:
+                        print("     exact step with delta floor rejected:", active_set_step.reason)
+            if newton:
+                act_prev = exact[2]
+                delta = exact[3]
+                Preg = Hfull + (delta + lm) * sp.identity(n, format="csc")
+            elif sol.refined:
+                act_prev = refine.last_active
             use_elastic = False
             if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
                 use_elastic = True
@@ -503,13 +513,19 @@ class Sqp(Backend):
                     l2, u2 = l_qp.copy(), u_qp.copy()
                     l2[:m] = np.where(l2[:m] > -INF, l2[:m] - shift, -INF)
                     u2[:m] = np.where(u2[:m] < INF, u2[:m] - shift, INF)
-                    qp.update(l=l2, u=u2)
-                    s2 = qp.solve(x0=d, y0=y)
-                    total_qp_iter += s2.iterations
-                    qp_iter += s2.iterations
-                    if s2.status in ("solved", "inaccurate"):
+                    if newton:
+                        # the same KKT system (same active set and delta), shifted right-hand side
+                        ex2 = active_set_step(Hfull, grad, Aop, l2, u2, act_prev, m, ictl,
+                                              shift=lm, max_rounds=3, fixed_delta=delta)
+                        s2 = QPSolution(ex2[0], ex2[1], "solved", 0) if ex2 is not None else None
+                    else:
+                        qp.update(l=l2, u=u2)
+                        s2 = qp.solve(x0=d, y0=y)
+                        total_qp_iter += s2.iterations
+                        qp_iter += s2.iterations
+                    if s2 is not None and s2.status in ("solved", "inaccurate"):
                         d2, y2 = s2.d, s2.y
-                        if o["refine"]:
+                        if o["refine"] and not newton:
                             if Aop is None:
                                 Aop = A_pat.matrix.copy()
                                 Aop.data = Ax

@@ -173,14 +173,12 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
         b = np.where(act_side[act] == 1, u[act], l[act])
         K = sp.bmat([[Pf, Aa.T], [Aa, None]], format="csc")
         rhs = np.concatenate([-q, b])
-        try:
-            with np.errstate(all="ignore"):
-                # splu raises on an exactly singular KKT matrix (spsolve would warn and then
-                # call BLAS with a singular factor)
-                sol = spla.splu(K).solve(rhs)
-        except Exception:  # noqa: BLE001 - singular KKT: give up refining
-            return d, y, False
-        if not np.all(np.isfinite(sol)):
+        # P is positive definite (convexified), so [P A'; A -dc I] is quasi-definite and its
+        # LDL^T without pivoting (QDLDL) is stable; iterative refinement removes dc.  (SuperLU
+        # on the singular KKT matrix of a degenerate active set made BLAS print "On entry to
+        # DTRSV parameter number 6 had an illegal value".)
+        sol = quasidefinite_solve(Pf, Aa, rhs)
+        if sol is None or not np.all(np.isfinite(sol)):
             return d, y, False
         dn = sol[:n]
         ya = sol[n:]
@@ -206,6 +204,36 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
 
 
 refine.last_active = None
+
+
+def quasidefinite_solve(P: sp.spmatrix, Aa: sp.spmatrix, rhs: np.ndarray, dc: float = 1e-10,
+                        refine_steps: int = 5):
+    """Solve ``[P A'; A 0] z = rhs`` for positive definite ``P`` through the quasi-definite
+    ``[P A'; A -dc I]`` (symmetrically scaled, QDLDL) and iterative refinement; ``None`` when the
+    factorisation fails (``P`` not positive definite)."""
+    n, k = P.shape[0], Aa.shape[0]
+    K0 = sp.bmat([[sp.csc_matrix(P), Aa.T], [Aa, sp.csc_matrix((k, k))]], format="csc")
+    rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
+    S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
+    Ks = (sp.diags(S) @ K0 @ sp.diags(S)).tocsc()
+    Kq = (Ks + sp.diags(np.concatenate([np.zeros(n), -dc * np.ones(k)]))).tocsc()
+    C = Kq.tocoo()
+    dg = np.zeros(n + k)
+    on = C.row == C.col
+    np.add.at(dg, C.row[on], C.data[on])
+    if np.any(dg[:n] <= 0):
+        return None
+    f = ldl_inertia(_sym_with_diagonal(C.row[~on], C.col[~on], C.data[~on], dg, n + k))
+    if f is None or f[1] != n or f[2] != k:
+        return None
+    bs = rhs * S
+    z = f[0].solve(bs)
+    for _ in range(refine_steps):
+        r = bs - Ks @ z
+        if np.abs(r).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+            break
+        z = z + f[0].solve(r)
+    return z * S
 
 
 def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
@@ -259,3 +287,229 @@ def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.
     y[(act_side == 1) & (y < 0)] = 0.0
     y[(act_side == -1) & (y > 0)] = 0.0
     return d, y
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact-Hessian steps on an active set: sparse LDL^T (QDLDL) with an inertia test
+# ---------------------------------------------------------------------------------------------
+def _sym_with_diagonal(rows, cols, vals, diag, N):
+    """Full symmetric csc matrix from lower/upper triplets plus an explicit diagonal (QDLDL needs
+    every diagonal entry in the pattern, also where its value is zero)."""
+    r = np.concatenate([rows, np.arange(N)])
+    c = np.concatenate([cols, np.arange(N)])
+    v = np.concatenate([vals, diag])
+    M = sp.csc_matrix((v, (r, c)), shape=(N, N))     # duplicates summed, zeros kept
+    return M
+
+
+def ldl_inertia(M: sp.csc_matrix):
+    """``(solver, n_pos, n_neg)`` of a sparse LDL^T (QDLDL, AMD ordering, no pivoting) of the
+    symmetric ``M`` (full storage, every diagonal entry present), or ``None`` when the
+    factorisation meets a zero pivot.  By Sylvester's law the signs of ``D`` are the inertia."""
+    import qdldl
+
+    try:
+        s = qdldl.Solver(M)
+        dvec = s.factors()[1]
+    except (RuntimeError, ValueError):
+        return None
+    if not np.all(np.isfinite(dvec)):
+        return None
+    return s, int(np.sum(dvec > 0)), int(np.sum(dvec < 0))
+
+
+def is_positive_definite(M: sp.spmatrix) -> bool:
+    """Sparse test: LDL^T without pivoting of a symmetric matrix succeeds with a positive ``D``
+    exactly when it is positive definite (for such a matrix the factorisation is stable)."""
+    C = sp.coo_matrix(M)
+    n = C.shape[0]
+    dg = np.zeros(n)
+    off = C.row != C.col
+    np.add.at(dg, C.row[~off], C.data[~off])
+    if np.any(dg <= 0):
+        return False
+    f = ldl_inertia(_sym_with_diagonal(C.row[off], C.col[off], C.data[off], dg, n))
+    return f is not None and f[2] == 0 and f[1] == n
+
+
+class InertiaControl:
+    """IPOPT's inertia correction (Wächter & Biegler 2006, Alg. IC) for ``H + delta I``."""
+
+    def __init__(self, delta0: float = 1e-4, delta_min: float = 1e-20, delta_max: float = 1e20):
+        self.delta0, self.delta_min, self.delta_max = delta0, delta_min, delta_max
+        self.last = 0.0
+
+    def trials(self):
+        yield 0.0
+        delta = max(self.delta_min, self.last / 3.0) if self.last > 0 else self.delta0
+        grow = 8.0 if self.last > 0 else 100.0
+        while delta <= self.delta_max:
+            yield delta
+            delta *= grow
+
+
+def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
+                    act_side: np.ndarray, m: int, control: InertiaControl, shift: float = 0.0,
+                    max_rounds: int = 12, tol: float = 1e-9, fixed_delta: float | None = None,
+                    delta_floor: float = 0.0):
+    """A KKT point of ``min 1/2 d'(H + (delta + shift) I)d + q'd, l <= A d <= u``, ``A = [J; I]``
+    (``m`` rows of ``J``, then the ``n`` bound rows), at which the reduced Hessian on the active
+    set is positive definite, by a primal-dual active-set iteration from ``act_side``
+    (+1 upper, -1 lower, 2 equality, 0 inactive).
+
+    Each round solves the equality-constrained KKT system of the active set: the bounds in the
+    active set fix their variables (eliminated), the active rows of ``J`` stay as constraints.
+    ``delta`` is the smallest value of the inertia control for which the KKT matrix has the
+    inertia ``(free variables, active rows, 0)`` (``delta = 0``, the exact Newton step, when the
+    reduced Hessian is positive definite); ``delta_floor > 0`` starts the search there instead
+    (a larger ``delta`` makes the QP closer to convex, which helps the active-set iteration
+    converge).  Returns ``(d, y, act_side, delta)`` or ``None``.
+    """
+    n = H.shape[0]
+    Hc = sp.coo_matrix(H)
+    Hcsr = sp.csr_matrix(H)
+    Jm = A[:m] if m > 0 else None
+    act_side = act_side.copy()
+    Jcoo = sp.coo_matrix(Jm) if m > 0 else None
+    for _ in range(max_rounds):
+        ab = act_side[m:]
+        B = ab != 0
+        F = ~B
+        W = np.flatnonzero(act_side[:m] != 0)
+        nF, nW = int(F.sum()), len(W)
+        if nW > nF:
+            active_set_step.reason = "more active rows than free variables"
+            return None
+        dB = np.zeros(n)
+        bb = np.where(ab == 1, u[m:], l[m:])
+        dB[B] = bb[B]
+        fidx = -np.ones(n, np.int64)
+        fidx[F] = np.arange(nF)
+        widx = -np.ones(m, np.int64)
+        widx[W] = nF + np.arange(nW)
+        # H_FF
+        keep = F[Hc.row] & F[Hc.col] & (Hc.row != Hc.col)
+        r_h, c_h, v_h = fidx[Hc.row[keep]], fidx[Hc.col[keep]], Hc.data[keep]
+        hd = np.zeros(n)
+        dmask = Hc.row == Hc.col
+        np.add.at(hd, Hc.row[dmask], Hc.data[dmask])
+        hdF = hd[F] + shift
+        if m > 0 and nW:
+            kj = (widx[Jcoo.row] >= 0) & F[Jcoo.col]
+            r_j, c_j, v_j = widx[Jcoo.row[kj]], fidx[Jcoo.col[kj]], Jcoo.data[kj]
+        else:
+            r_j = c_j = np.zeros(0, np.int64)
+            v_j = np.zeros(0)
+        rows = np.concatenate([r_h, r_j, c_j])
+        cols = np.concatenate([c_h, c_j, r_j])
+        vals = np.concatenate([v_h, v_j, v_j])
+        N = nF + nW
+        rhs = np.zeros(N)
+        rhs[:nF] = -(q + Hcsr @ dB + shift * dB)[F]
+        if nW:
+            bW = np.where(act_side[W] == 1, u[W], l[W])
+            rhs[nF:] = bW - (Jm[W] @ dB)
+        # symmetric diagonal scaling (inertia-preserving congruence)
+        K0 = _sym_with_diagonal(rows, cols, vals, np.concatenate([hdF, np.zeros(nW)]), N)
+        rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
+        S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
+        SF = S[:nF]
+        Hs = sp.csr_matrix((v_h * S[r_h] * S[c_h], (r_h, c_h)), shape=(nF, nF))
+        Js = sp.csr_matrix((v_j * S[r_j] * S[c_j], (r_j - nF, c_j)), shape=(nW, nF))
+        JTJ = (Js.T @ Js).tocsr()
+        bs = rhs * S
+        sol = None
+        if fixed_delta is not None:
+            deltas = [fixed_delta]
+        elif delta_floor > 0:
+            deltas = delta_floor * 8.0 ** np.arange(12)
+        else:
+            deltas = control.trials()
+        for delta in deltas:
+            # inertia test without an indefinite factorisation: the reduced Hessian of
+            # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
+            # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
+            Ms = None
+            for gamma in (1.0, 1e4):
+                Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
+                if is_positive_definite(Mt):
+                    Ms = Mt
+                    break
+            if Ms is None:
+                continue
+            # the KKT system with M in place of H has the same d, and y = y' + gamma b_W; its
+            # matrix [M J'; J -dc I] is quasi-definite, so QDLDL factorises it stably
+            dc = 1e-10
+            Kq = sp.bmat([[Ms, Js.T], [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
+            f = ldl_inertia(Kq)
+            if f is None or f[1] != nF or f[2] != nW:
+                continue
+            fs = f[0]
+            z = fs.solve(bs)
+            for _r in range(5):
+                res = bs - Kq @ z
+                res[nF:] -= dc * z[nF:]
+                if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+                    break
+                z = z + fs.solve(res)
+            z[nF:] += gamma * bs[nF:]
+            z = z * S
+            if not np.all(np.isfinite(z)):
+                active_set_step.reason = "non-finite solution"
+                return None
+            resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
+            sc = 1.0 + np.abs(rhs).max(initial=0.0)
+            if resid > 1e-8 * sc:
+                active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
+                return None
+            if fixed_delta is None and delta_floor == 0:
+                control.last = delta if delta > 0 else control.last
+            sol = (z, delta)
+            break
+        if sol is None:
+            active_set_step.reason = "no inertia correction found"
+            return None
+        z, delta = sol
+        d = dB.copy()
+        d[F] = z[:nF]
+        y = np.zeros(m + n)
+        if nW:
+            y[W] = z[nF:]
+        # bound multipliers from stationarity (H + delta + shift) d + q + J_W' y_W + y_B = 0
+        st = Hcsr @ d + (delta + shift) * d + q
+        if m > 0:
+            st = st + Jm.T @ y[:m]
+        yb = np.zeros(n)
+        yb[B] = -st[B]
+        y[m:] = yb
+        Ad = A @ d
+        sc = 1.0 + np.abs(q).max(initial=0.0) + np.abs(y).max(initial=0.0)
+        inact = act_side == 0
+        viol_up = inact & (Ad > u + tol * (1 + np.abs(u)))
+        viol_lo = inact & (Ad < l - tol * (1 + np.abs(l)))
+        wrong = ((act_side == 1) & (y < -tol * sc)) | ((act_side == -1) & (y > tol * sc))
+        if not (viol_up.any() or viol_lo.any() or wrong.any()):
+            y[(act_side == 1) & (y < 0)] = 0.0
+            y[(act_side == -1) & (y > 0)] = 0.0
+            return d, y, act_side, delta
+        act_side[wrong] = 0
+        act_side[viol_up] = 1
+        act_side[viol_lo] = -1
+    active_set_step.reason = f"no active set after {max_rounds} rounds"
+    return None
+
+
+
+active_set_step.reason = ""
+
+
+def initial_active_set(l: np.ndarray, u: np.ndarray, y: np.ndarray | None = None, rel: float = 1e-7):
+    """Active set of ``l <= A d <= u``: equalities (``l == u``), and where ``y`` is given, the
+    rows whose multiplier is clearly nonzero (side by its sign)."""
+    act = np.zeros(len(l), int)
+    if y is not None:
+        sc = max(1.0, np.abs(y).max(initial=0.0))
+        act[(y > rel * sc) & (u < INF)] = 1
+        act[(y < -rel * sc) & (l > -INF)] = -1
+    act[l == u] = 2
+    return act
