@@ -28,6 +28,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 INF = 1e30
+_DEBUG = bool(__import__('os').environ.get('SQP_DEBUG'))
 
 
 def _keys(rows: np.ndarray, cols: np.ndarray, nrows: int) -> np.ndarray:
@@ -371,15 +372,14 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
     Jm = A[:m] if m > 0 else None
     act_side = act_side.copy()
     Jcoo = sp.coo_matrix(Jm) if m > 0 else None
-    for _ in range(max_rounds):
+    n_changed = len(act_side)
+    prev_side = last_cand = last_new = None
+    for rnd in range(max_rounds):
         ab = act_side[m:]
         B = ab != 0
         F = ~B
         W = np.flatnonzero(act_side[:m] != 0)
         nF, nW = int(F.sum()), len(W)
-        if nW > nF:
-            active_set_step.reason = "more active rows than free variables"
-            return None
         dB = np.zeros(n)
         bb = np.where(ab == 1, u[m:], l[m:])
         dB[B] = bb[B]
@@ -446,7 +446,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
                 continue
             fs = f[0]
             z = fs.solve(bs)
-            for _r in range(5):
+            for _r in range(10):
                 res = bs - Kq @ z
                 res[nF:] -= dc * z[nF:]
                 if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
@@ -459,9 +459,12 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
                 return None
             resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
             sc = 1.0 + np.abs(rhs).max(initial=0.0)
+            if _DEBUG:
+                print(f"       pdas nF={nF} nW={nW} nB={int(B.sum())} delta={delta:.1e} resid={resid:.1e}")
             if resid > 1e-8 * sc:
                 active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
-                return None
+                sol = "inconsistent"
+                break
             if fixed_delta is None and delta_floor == 0:
                 control.last = delta if delta > 0 else control.last
             sol = (z, delta)
@@ -469,6 +472,16 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
         if sol is None:
             active_set_step.reason = "no inertia correction found"
             return None
+        if isinstance(sol, str):
+            # the last changes made the active rows inconsistent (too many bounds added at a
+            # degenerate point): go back and make only the more important half of them
+            if prev_side is None or len(last_cand) <= 1:
+                return None
+            act_side = prev_side.copy()
+            last_cand = last_cand[: len(last_cand) // 2]
+            act_side[last_cand] = last_new[last_cand]
+            n_changed = len(last_cand)
+            continue
         z, delta = sol
         d = dB.copy()
         d[F] = z[:nF]
@@ -488,13 +501,30 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
         viol_up = inact & (Ad > u + tol * (1 + np.abs(u)))
         viol_lo = inact & (Ad < l - tol * (1 + np.abs(l)))
         wrong = ((act_side == 1) & (y < -tol * sc)) | ((act_side == -1) & (y > tol * sc))
+        if _DEBUG:
+            print(f"       pdas viol={int(viol_up.sum() + viol_lo.sum())} wrong={int(wrong.sum())}")
         if not (viol_up.any() or viol_lo.any() or wrong.any()):
             y[(act_side == 1) & (y < 0)] = 0.0
             y[(act_side == -1) & (y > 0)] = 0.0
             return d, y, act_side, delta
-        act_side[wrong] = 0
-        act_side[viol_up] = 1
-        act_side[viol_lo] = -1
+        # primal-dual active-set update; after two full rounds it is damped (at most half as
+        # many changes as in the previous round, largest violations and wrong-sign multipliers
+        # first), which stops the block oscillations near degenerate (switching) points
+        cand = np.flatnonzero(wrong | viol_up | viol_lo)
+        score = np.zeros(len(l))
+        score[viol_up] = (Ad - u)[viol_up] / (1 + np.abs(u[viol_up]))
+        score[viol_lo] = (l - Ad)[viol_lo] / (1 + np.abs(l[viol_lo]))
+        score[wrong] = np.abs(y[wrong]) / sc
+        cand = cand[np.argsort(-score[cand])]
+        if rnd >= 2 and len(cand) > 1:
+            cand = cand[:max(1, min(len(cand), n_changed // 2))]
+        n_changed = len(cand)
+        new_side = act_side.copy()
+        new_side[wrong] = 0
+        new_side[viol_up] = 1
+        new_side[viol_lo] = -1
+        prev_side, last_cand, last_new = act_side.copy(), cand, new_side
+        act_side[cand] = new_side[cand]
     active_set_step.reason = f"no active set after {max_rounds} rounds"
     return None
 
