@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
+from . import qp as _qp
 from .qp import (INF, InertiaControl, OsqpSubproblem, Pattern, QPSolution, active_set_step,
                  initial_active_set, is_positive_definite, refine)
 
@@ -297,8 +298,10 @@ class Sqp(Backend):
             exact = None
             newton = False
             qp_iter = 0
-            if Hbfgs is None and o["newton_step"] and act_prev is not None:
-                exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, act_prev, m, ictl, shift=lm,
+            if Hbfgs is None and o["newton_step"]:
+                # first iteration: from the equality rows and the bounds the multipliers mark
+                start0 = act_prev if act_prev is not None else initial_active_set(l_qp, u_qp, np.concatenate([lam_g, lam_x]))
+                exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start0, m, ictl, shift=lm,
                                         max_rounds=8)
             if exact is not None:
                 sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
@@ -409,7 +412,8 @@ class Sqp(Backend):
                     # exact-Hessian step with the least inertia-correcting delta -> Newton's
                     # convergence despite the full-space convexification
                     start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
-                    exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm)
+                    exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm,
+                                            max_rounds=25)
                     if exact is None and int(o["print_level"]) > 1:
                         print("     exact step rejected:", active_set_step.reason)
                     floor = 1e-6 * hscale
@@ -460,7 +464,9 @@ class Sqp(Backend):
                     message = f"the QP subproblem failed (OSQP: {sol.osqp_status}) and so did the elastic QP"
                     break
                 esol, s1 = best
-                if v1 > tol and v1 - s1 <= 1e-7 * max(1.0, v1):
+                # never at a feasible point: there d = 0 is feasible for the QP, so an
+                # "infeasible" QP verdict is OSQP's (inaccurate) detection, not the problem's
+                if v1 > tol and prim > max(tol, 1e-6) and v1 - s1 <= 1e-7 * max(1.0, v1):
                     status, native = "infeasible", "infeasible_stationary"
                     message = (f"locally infeasible: the linearised constraints cannot reduce the "
                                f"violation ({v1:.3e}, l1) even with penalty {nu_el:.1e}")
@@ -492,6 +498,10 @@ class Sqp(Backend):
             if D > 0:
                 D = -max(1e-12, 0.5 * max(dHd, 0.0))
             alpha = 1.0
+            if _qp._DEBUG:
+                ft1, gt1 = ev.fg(x + d)
+                print(f"     ls: nu={nu:.2e} v1={v1:.3e} lin={violation1(g + J @ d):.3e} v1(x+d)={violation1(gt1):.3e} "
+                      f"gd={gd:.2e} dHd={dHd:.2e} D={D:.2e} f={f:.6e} f(x+d)={ft1:.6e} |d|={np.abs(d).max():.2e}")
             nan_hit = False
             accepted = False
             soc_used = False

@@ -516,7 +516,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
         score[viol_lo] = (l - Ad)[viol_lo] / (1 + np.abs(l[viol_lo]))
         score[wrong] = np.abs(y[wrong]) / sc
         cand = cand[np.argsort(-score[cand])]
-        if rnd >= 2 and len(cand) > 1:
+        if rnd >= 4 and len(cand) > 1:
             cand = cand[:max(1, min(len(cand), n_changed // 2))]
         n_changed = len(cand)
         new_side = act_side.copy()
