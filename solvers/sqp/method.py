@@ -303,6 +303,12 @@ class Sqp(Backend):
                 start0 = act_prev if act_prev is not None else initial_active_set(l_qp, u_qp, np.concatenate([lam_g, lam_x]))
                 exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start0, m, ictl, shift=lm,
                                         max_rounds=8)
+            delta_big = 0.11 * hscale
+            if exact is not None and exact[3] > delta_big:
+                # far from a local minimiser (strongly indefinite reduced Hessian): a large
+                # delta I makes the step a short gradient-like one; the convexified QP below
+                # (augmented-Lagrangian term on the active rows) makes more progress (cart-pole)
+                exact = None
             if exact is not None:
                 sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
                 newton = True
@@ -407,13 +413,15 @@ class Sqp(Backend):
                     eps_qp = max(1e-10, eps_qp * 1e-3)
                     x_ws, y_ws = sol.d, sol.y
                 total_qp_iter += qp_iter
-                if o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
+                if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
                     # OSQP (on the convexified QP) found the active set; on it, take the
                     # exact-Hessian step with the least inertia-correcting delta -> Newton's
                     # convergence despite the full-space convexification
                     start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
                     exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm,
                                             max_rounds=25)
+                    if exact is not None and exact[3] > delta_big:
+                        exact = None
                     if exact is None and int(o["print_level"]) > 1:
                         print("     exact step rejected:", active_set_step.reason)
                     floor = 1e-6 * hscale
@@ -422,6 +430,8 @@ class Sqp(Backend):
                         # the least delta (from 1e-6 |H| up, 10x) at which it converges
                         exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl,
                                                 shift=lm, max_rounds=6, delta_floor=floor)
+                        if exact is not None and exact[3] > delta_big:
+                            exact = None
                         floor *= 10.0
                     if exact is not None:
                         sol.d, sol.y, sol.refined = exact[0], exact[1], True

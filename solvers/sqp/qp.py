@@ -430,7 +430,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
             # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
             # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
             Ms = None
-            for gamma in (1.0, 1e4):
+            for gamma in (1.0, 1e4, 1e7):
                 Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
                 if is_positive_definite(Mt):
                     Ms = Mt

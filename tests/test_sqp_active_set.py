@@ -1,0 +1,126 @@
+"""The exact-Hessian active-set step of the "sqp" backend (solvers/sqp/qp.py) and its use on
+library problems with singular arcs / bang-bang controls (issue #4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from solvers.sqp.qp import (INF, InertiaControl, active_set_step, initial_active_set,
+                            is_positive_definite, quasidefinite_solve)
+
+
+def _qp_data(H, J, lbg, ubg, lbx, ubx, q):
+    n, m = H.shape[0], J.shape[0]
+    A = sp.vstack([sp.csc_matrix(J), sp.identity(n)]).tocsc()
+    return sp.csc_matrix(H), np.asarray(q, float), A, np.concatenate([lbg, lbx]), np.concatenate([ubg, ubx]), m
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_sparse_positive_definite_test_agrees_with_eigenvalues(seed):
+    rng = np.random.default_rng(seed)
+    n = 40
+    B = sp.random(n, n, density=0.1, random_state=seed).toarray()
+    M = B + B.T + np.diag(rng.uniform(-0.5, 3.0, n))
+    expected = bool(np.linalg.eigvalsh(M).min() > 0)
+    assert is_positive_definite(sp.csc_matrix(M)) == expected
+    M2 = M + (abs(np.linalg.eigvalsh(M).min()) + 0.1) * np.eye(n)
+    assert is_positive_definite(sp.csc_matrix(M2))
+
+
+def test_exact_newton_step_when_only_the_reduced_hessian_is_convex():
+    """H indefinite, but positive definite on the null space of the constraint: delta = 0 and the
+    step is the KKT solution (no regularisation)."""
+    H = np.diag([1.0, -1.0, 2.0])
+    J = np.array([[0.0, 1.0, 0.0]])          # fixes d2: reduced Hessian diag(1, 2)
+    q = np.array([1.0, 0.5, -2.0])
+    Hs, qv, A, l, u, m = _qp_data(H, J, [0.3], [0.3], -INF * np.ones(3), INF * np.ones(3), q)
+    act = initial_active_set(l, u)
+    r = active_set_step(Hs, qv, A, l, u, act, m, InertiaControl())
+    assert r is not None
+    d, y, act_out, delta = r
+    assert delta == 0.0
+    K = np.block([[H, J.T], [J, np.zeros((1, 1))]])
+    ref = np.linalg.solve(K, np.concatenate([-q, [0.3]]))
+    assert np.allclose(d, ref[:3], atol=1e-12) and np.isclose(y[0], ref[3], atol=1e-12)
+    assert np.allclose(H @ d + q + J.T @ y[:1] + y[1:], 0.0, atol=1e-12)
+
+
+def test_inertia_correction_when_the_reduced_hessian_is_indefinite():
+    H = np.diag([1.0, -1.0])
+    q = np.array([0.0, 0.0])
+    Hs, qv, A, l, u, m = _qp_data(H, np.zeros((0, 2)), [], [], -INF * np.ones(2), INF * np.ones(2), q)
+    ctl = InertiaControl()
+    r = active_set_step(Hs, qv, A, l, u, initial_active_set(l, u), m, ctl)
+    assert r is not None and r[3] > 1.0          # H + delta I positive definite needs delta > 1
+    assert ctl.last == r[3]
+
+
+def test_active_set_iteration_finds_the_bound():
+    """min 1/2 |d|^2 - 2 d1 s.t. d1 <= 1: the bound becomes active, multiplier 1."""
+    H = np.eye(2)
+    q = np.array([-2.0, 0.0])
+    Hs, qv, A, l, u, m = _qp_data(H, np.zeros((0, 2)), [], [], -INF * np.ones(2), np.array([1.0, INF]), q)
+    r = active_set_step(Hs, qv, A, l, u, initial_active_set(l, u), m, InertiaControl())
+    assert r is not None
+    d, y, act, delta = r
+    assert np.allclose(d, [1.0, 0.0]) and np.isclose(y[0], 1.0) and act[0] == 1 and delta == 0.0
+
+
+def test_quasidefinite_solve_matches_dense():
+    rng = np.random.default_rng(3)
+    P = np.diag(rng.uniform(1, 2, 5))
+    Aa = rng.normal(size=(2, 5))
+    rhs = rng.normal(size=7)
+    z = quasidefinite_solve(sp.csc_matrix(P), sp.csc_matrix(Aa), rhs)
+    K = np.block([[P, Aa.T], [Aa, np.zeros((2, 2))]])
+    assert np.allclose(z, np.linalg.solve(K, rhs), atol=1e-10)
+    assert quasidefinite_solve(sp.csc_matrix(-P), sp.csc_matrix(Aa), rhs) is None
+
+
+# -- library problems that timed out before (LG default meshes) --------------------------------
+@pytest.mark.parametrize("name", ["goddard", "catalyst-mixing"])
+def test_sqp_reaches_ipopt_optimum_with_exact_steps(name):
+    import ocp
+
+    ref = ocp.solve(name, solver="ipopt", verify=False)
+    sol = ocp.solve(name, solver="sqp", max_wall_time=120, verify=False)
+    assert sol.status == "optimal", sol.stats.get("message")
+    assert abs(sol.objective - ref.objective) <= 1e-6 * max(1.0, abs(ref.objective))
+    assert sol.stats["iterations"] <= 20           # superlinear: 7 and 10 measured
+    assert " rN" in sol.log                          # exact Newton steps on the active set
+
+
+def test_feasible_point_is_never_reported_infeasible(monkeypatch):
+    """OSQP may call a QP 'primal infeasible' inaccurately; at a feasible iterate d = 0 is
+    feasible, so the verdict must not be 'infeasible' (orbit-raising, issue #4)."""
+    import dataclasses
+
+    from benchmarks.backend_problems import Brachistochrone
+    from ocp.model import compile_problem
+    from solvers.ipopt import Ipopt
+    from solvers.sqp import Sqp
+    from solvers.sqp import qp as qpmod
+    from transcriptions.lg import LG
+
+    tp = LG(nodes=10).transcribe(compile_problem(Brachistochrone()))
+    ref = Ipopt().solve(tp.nlp)
+    nlp = dataclasses.replace(tp.nlp, x0=ref.x, lam_g0=None, lam_x0=None)   # feasible, no multipliers
+    instances = []
+    orig_init, orig_solve = qpmod.OsqpSubproblem.__init__, qpmod.OsqpSubproblem.solve
+
+    def init(self, *a, **k):
+        instances.append(self)
+        orig_init(self, *a, **k)
+
+    def solve(self, *a, **k):
+        s = orig_solve(self, *a, **k)
+        if self is instances[0]:
+            s.status = "infeasible"                   # the main QP always "infeasible"
+        return s
+
+    monkeypatch.setattr(qpmod.OsqpSubproblem, "__init__", init)
+    monkeypatch.setattr(qpmod.OsqpSubproblem, "solve", solve)
+    r = Sqp(newton_step=False, max_iter=30).solve(nlp)
+    assert r.status != "infeasible", r.message
