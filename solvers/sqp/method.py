@@ -4,14 +4,18 @@ One iteration at ``(x, lam_g, lam_x)``:
 
 1. Evaluate ``f, g, grad f, J`` and the exact Hessian of the Lagrangian
    ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix.
-2. Convexify: if ``H`` is not positive definite (Cholesky test), add the
+2. Exact step: on the active set of the previous step, the KKT point of the QP
+   with the exact Hessian plus the least inertia-correcting ``delta I``
+   (:func:`solvers.sqp.qp.active_set_step`); when it is primal and dual feasible
+   for the QP, OSQP is skipped.
+3. Otherwise convexify for OSQP (sparse positive-definiteness test; the
    augmented-Lagrangian term ``rho J_A^T J_A`` on the equality and previously
-   active rows (this leaves the QP solution unchanged when the active set is
-   right, so Newton's quadratic convergence is kept), then, if still needed,
-   ``delta I`` with IPOPT-style growth and decay of ``delta``.
-3. Solve the QP with OSQP (fixed pattern, values updated, warm start,
-   polishing, tolerance tied to the current KKT error) and refine its solution
-   exactly by an active-set KKT solve (:func:`solvers.sqp.qp.refine`).
+   active rows, then if needed ``delta I``), solve the QP with OSQP (fixed
+   pattern, values updated, warm start, polishing, tolerance tied to the current
+   KKT error), refine it exactly (:func:`solvers.sqp.qp.refine`) and take the
+   exact step of 2. from the active set OSQP found (``delta`` floors when the
+   active-set iteration does not converge); the convexified step only when that
+   fails.
    An inconsistent QP switches to the elastic (l1-relaxed) QP; when even that
    cannot reduce the linearised violation the problem is declared locally
    infeasible.

@@ -15,8 +15,11 @@ from the previous primal/dual solution.
 OSQP is a first-order (ADMM) method and its solutions are accurate to its
 tolerances only; :func:`refine` turns an OSQP solution into an exact one by a
 primal-dual active-set iteration on the equality-constrained KKT system of the
-detected active set (sparse LU), which is what lets the SQP reach 1e-8 KKT
-residuals.
+detected active set, which is what lets the SQP reach 1e-8 KKT residuals.
+:func:`active_set_step` computes the step actually taken: the KKT point of the QP
+with the *exact* Hessian plus the least inertia-correcting ``delta I`` on an
+active set (positive-definiteness tests and quasi-definite KKT solves by QDLDL,
+no indefinite factorisation needed, see its docstring).
 """
 
 from __future__ import annotations
@@ -25,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 INF = 1e30
+# SQP_DEBUG=1 in the environment prints the active-set rounds and the line-search model
 _DEBUG = bool(__import__('os').environ.get('SQP_DEBUG'))
 
 
@@ -235,59 +238,6 @@ def quasidefinite_solve(P: sp.spmatrix, Aa: sp.spmatrix, rhs: np.ndarray, dc: fl
             break
         z = z + f[0].solve(r)
     return z * S
-
-
-def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
-                         act_side: np.ndarray, tol: float = 1e-9, max_dense: int = 3000):
-    """The exact-Hessian QP step on a given active set, if it is a local QP minimiser.
-
-    Solves the KKT system with the unregularised Hessian ``H`` on the rows of
-    ``act_side`` and accepts the result only if it is primal feasible, the
-    multipliers have the right signs, and the KKT matrix has the inertia
-    ``(n, |active|, 0)`` (reduced Hessian positive definite; dense LDL^T).
-    Returns ``(d, y)`` or ``None``.
-    """
-    import scipy.linalg as sla
-
-    n = H.shape[0]
-    act = np.flatnonzero(act_side != 0)
-    if n + len(act) > max_dense:
-        return None
-    Aa = A[act]
-    b = np.where(act_side[act] == 1, u[act], l[act])
-    K = sp.bmat([[sp.csc_matrix(H), Aa.T], [Aa, None]], format="csc").toarray()
-    try:
-        lu, dmat, _ = sla.ldl(K)
-    except Exception:  # noqa: BLE001
-        return None
-    ev = np.linalg.eigvalsh(dmat) if dmat.size else np.zeros(0)
-    if np.sum(ev > 0) != n or np.sum(ev < 0) != len(act):
-        return None
-    rhs = np.concatenate([-q, b])
-    import warnings
-
-    try:
-        with warnings.catch_warnings():
-            # an ill-conditioned KKT matrix gives a meaningless step: reject it
-            warnings.simplefilter("error", sla.LinAlgWarning)
-            sol = sla.solve(K, rhs, assume_a="sym")
-    except Exception:  # noqa: BLE001
-        return None
-    if not np.all(np.isfinite(sol)):
-        return None
-    d = sol[:n]
-    y = np.zeros(A.shape[0])
-    y[act] = sol[n:]
-    Ad = A @ d
-    sc = 1.0 + np.abs(rhs).max(initial=0.0)
-    inact = act_side == 0
-    if np.any(inact & (Ad > u + tol * (1 + np.abs(u)))) or np.any(inact & (Ad < l - tol * (1 + np.abs(l)))):
-        return None
-    if np.any((act_side == 1) & (y < -tol * sc)) or np.any((act_side == -1) & (y > tol * sc)):
-        return None
-    y[(act_side == 1) & (y < 0)] = 0.0
-    y[(act_side == -1) & (y > 0)] = 0.0
-    return d, y
 
 
 # ---------------------------------------------------------------------------------------------
