@@ -15,8 +15,11 @@ from the previous primal/dual solution.
 OSQP is a first-order (ADMM) method and its solutions are accurate to its
 tolerances only; :func:`refine` turns an OSQP solution into an exact one by a
 primal-dual active-set iteration on the equality-constrained KKT system of the
-detected active set (sparse LU), which is what lets the SQP reach 1e-8 KKT
-residuals.
+detected active set, which is what lets the SQP reach 1e-8 KKT residuals.
+:func:`active_set_step` computes the step actually taken: the KKT point of the QP
+with the *exact* Hessian plus the least inertia-correcting ``delta I`` on an
+active set (positive-definiteness tests and quasi-definite KKT solves by QDLDL,
+no indefinite factorisation needed, see its docstring).
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 INF = 1e30
+# SQP_DEBUG=1 in the environment prints the active-set rounds and the line-search model
+_DEBUG = bool(__import__('os').environ.get('SQP_DEBUG'))
 
 
 def _keys(rows: np.ndarray, cols: np.ndarray, nrows: int) -> np.ndarray:
@@ -173,14 +177,12 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
         b = np.where(act_side[act] == 1, u[act], l[act])
         K = sp.bmat([[Pf, Aa.T], [Aa, None]], format="csc")
         rhs = np.concatenate([-q, b])
-        try:
-            with np.errstate(all="ignore"):
-                # splu raises on an exactly singular KKT matrix (spsolve would warn and then
-                # call BLAS with a singular factor)
-                sol = spla.splu(K).solve(rhs)
-        except Exception:  # noqa: BLE001 - singular KKT: give up refining
-            return d, y, False
-        if not np.all(np.isfinite(sol)):
+        # P is positive definite (convexified), so [P A'; A -dc I] is quasi-definite and its
+        # LDL^T without pivoting (QDLDL) is stable; iterative refinement removes dc.  (SuperLU
+        # on the singular KKT matrix of a degenerate active set made BLAS print "On entry to
+        # DTRSV parameter number 6 had an illegal value".)
+        sol = quasidefinite_solve(Pf, Aa, rhs)
+        if sol is None or not np.all(np.isfinite(sol)):
             return d, y, False
         dn = sol[:n]
         ya = sol[n:]
@@ -208,54 +210,286 @@ def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np
 refine.last_active = None
 
 
-def newton_on_active_set(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
-                         act_side: np.ndarray, tol: float = 1e-9, max_dense: int = 3000):
-    """The exact-Hessian QP step on a given active set, if it is a local QP minimiser.
+def quasidefinite_solve(P: sp.spmatrix, Aa: sp.spmatrix, rhs: np.ndarray, dc: float = 1e-10,
+                        refine_steps: int = 5):
+    """Solve ``[P A'; A 0] z = rhs`` for positive definite ``P`` through the quasi-definite
+    ``[P A'; A -dc I]`` (symmetrically scaled, QDLDL) and iterative refinement; ``None`` when the
+    factorisation fails (``P`` not positive definite)."""
+    n, k = P.shape[0], Aa.shape[0]
+    K0 = sp.bmat([[sp.csc_matrix(P), Aa.T], [Aa, sp.csc_matrix((k, k))]], format="csc")
+    rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
+    S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
+    Ks = (sp.diags(S) @ K0 @ sp.diags(S)).tocsc()
+    Kq = (Ks + sp.diags(np.concatenate([np.zeros(n), -dc * np.ones(k)]))).tocsc()
+    C = Kq.tocoo()
+    dg = np.zeros(n + k)
+    on = C.row == C.col
+    np.add.at(dg, C.row[on], C.data[on])
+    if np.any(dg[:n] <= 0):
+        return None
+    f = ldl_inertia(_sym_with_diagonal(C.row[~on], C.col[~on], C.data[~on], dg, n + k))
+    if f is None or f[1] != n or f[2] != k:
+        return None
+    bs = rhs * S
+    z = f[0].solve(bs)
+    for _ in range(refine_steps):
+        r = bs - Ks @ z
+        if np.abs(r).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+            break
+        z = z + f[0].solve(r)
+    return z * S
 
-    Solves the KKT system with the unregularised Hessian ``H`` on the rows of
-    ``act_side`` and accepts the result only if it is primal feasible, the
-    multipliers have the right signs, and the KKT matrix has the inertia
-    ``(n, |active|, 0)`` (reduced Hessian positive definite; dense LDL^T).
-    Returns ``(d, y)`` or ``None``.
+
+# ---------------------------------------------------------------------------------------------
+# Exact-Hessian steps on an active set: sparse LDL^T (QDLDL) with an inertia test
+# ---------------------------------------------------------------------------------------------
+def _sym_with_diagonal(rows, cols, vals, diag, N):
+    """Full symmetric csc matrix from lower/upper triplets plus an explicit diagonal (QDLDL needs
+    every diagonal entry in the pattern, also where its value is zero)."""
+    r = np.concatenate([rows, np.arange(N)])
+    c = np.concatenate([cols, np.arange(N)])
+    v = np.concatenate([vals, diag])
+    M = sp.csc_matrix((v, (r, c)), shape=(N, N))     # duplicates summed, zeros kept
+    return M
+
+
+def ldl_inertia(M: sp.csc_matrix):
+    """``(solver, n_pos, n_neg)`` of a sparse LDL^T (QDLDL, AMD ordering, no pivoting) of the
+    symmetric ``M`` (full storage, every diagonal entry present), or ``None`` when the
+    factorisation meets a zero pivot.  By Sylvester's law the signs of ``D`` are the inertia."""
+    import qdldl
+
+    try:
+        s = qdldl.Solver(M)
+        dvec = s.factors()[1]
+    except (RuntimeError, ValueError):
+        return None
+    if not np.all(np.isfinite(dvec)):
+        return None
+    return s, int(np.sum(dvec > 0)), int(np.sum(dvec < 0))
+
+
+def is_positive_definite(M: sp.spmatrix) -> bool:
+    """Sparse test: LDL^T without pivoting of a symmetric matrix succeeds with a positive ``D``
+    exactly when it is positive definite (for such a matrix the factorisation is stable)."""
+    C = sp.coo_matrix(M)
+    n = C.shape[0]
+    dg = np.zeros(n)
+    off = C.row != C.col
+    np.add.at(dg, C.row[~off], C.data[~off])
+    if np.any(dg <= 0):
+        return False
+    f = ldl_inertia(_sym_with_diagonal(C.row[off], C.col[off], C.data[off], dg, n))
+    return f is not None and f[2] == 0 and f[1] == n
+
+
+class InertiaControl:
+    """IPOPT's inertia correction (Wächter & Biegler 2006, Alg. IC) for ``H + delta I``."""
+
+    def __init__(self, delta0: float = 1e-4, delta_min: float = 1e-20, delta_max: float = 1e20):
+        self.delta0, self.delta_min, self.delta_max = delta0, delta_min, delta_max
+        self.last = 0.0
+
+    def trials(self):
+        yield 0.0
+        delta = max(self.delta_min, self.last / 3.0) if self.last > 0 else self.delta0
+        grow = 8.0 if self.last > 0 else 100.0
+        while delta <= self.delta_max:
+            yield delta
+            delta *= grow
+
+
+def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
+                    act_side: np.ndarray, m: int, control: InertiaControl, shift: float = 0.0,
+                    max_rounds: int = 12, tol: float = 1e-9, fixed_delta: float | None = None,
+                    delta_floor: float = 0.0):
+    """A KKT point of ``min 1/2 d'(H + (delta + shift) I)d + q'd, l <= A d <= u``, ``A = [J; I]``
+    (``m`` rows of ``J``, then the ``n`` bound rows), at which the reduced Hessian on the active
+    set is positive definite, by a primal-dual active-set iteration from ``act_side``
+    (+1 upper, -1 lower, 2 equality, 0 inactive).
+
+    Each round solves the equality-constrained KKT system of the active set: the bounds in the
+    active set fix their variables (eliminated), the active rows of ``J`` stay as constraints.
+    ``delta`` is the smallest value of the inertia control for which the KKT matrix has the
+    inertia ``(free variables, active rows, 0)`` (``delta = 0``, the exact Newton step, when the
+    reduced Hessian is positive definite); ``delta_floor > 0`` starts the search there instead
+    (a larger ``delta`` makes the QP closer to convex, which helps the active-set iteration
+    converge).  Returns ``(d, y, act_side, delta)`` or ``None``.
     """
-    import scipy.linalg as sla
-
     n = H.shape[0]
-    act = np.flatnonzero(act_side != 0)
-    if n + len(act) > max_dense:
-        return None
-    Aa = A[act]
-    b = np.where(act_side[act] == 1, u[act], l[act])
-    K = sp.bmat([[sp.csc_matrix(H), Aa.T], [Aa, None]], format="csc").toarray()
-    try:
-        lu, dmat, _ = sla.ldl(K)
-    except Exception:  # noqa: BLE001
-        return None
-    ev = np.linalg.eigvalsh(dmat) if dmat.size else np.zeros(0)
-    if np.sum(ev > 0) != n or np.sum(ev < 0) != len(act):
-        return None
-    rhs = np.concatenate([-q, b])
-    import warnings
+    Hc = sp.coo_matrix(H)
+    Hcsr = sp.csr_matrix(H)
+    Jm = A[:m] if m > 0 else None
+    act_side = act_side.copy()
+    Jcoo = sp.coo_matrix(Jm) if m > 0 else None
+    n_changed = len(act_side)
+    prev_side = last_cand = last_new = None
+    for rnd in range(max_rounds):
+        ab = act_side[m:]
+        B = ab != 0
+        F = ~B
+        W = np.flatnonzero(act_side[:m] != 0)
+        nF, nW = int(F.sum()), len(W)
+        dB = np.zeros(n)
+        bb = np.where(ab == 1, u[m:], l[m:])
+        dB[B] = bb[B]
+        fidx = -np.ones(n, np.int64)
+        fidx[F] = np.arange(nF)
+        widx = -np.ones(m, np.int64)
+        widx[W] = nF + np.arange(nW)
+        # H_FF
+        keep = F[Hc.row] & F[Hc.col] & (Hc.row != Hc.col)
+        r_h, c_h, v_h = fidx[Hc.row[keep]], fidx[Hc.col[keep]], Hc.data[keep]
+        hd = np.zeros(n)
+        dmask = Hc.row == Hc.col
+        np.add.at(hd, Hc.row[dmask], Hc.data[dmask])
+        hdF = hd[F] + shift
+        if m > 0 and nW:
+            kj = (widx[Jcoo.row] >= 0) & F[Jcoo.col]
+            r_j, c_j, v_j = widx[Jcoo.row[kj]], fidx[Jcoo.col[kj]], Jcoo.data[kj]
+        else:
+            r_j = c_j = np.zeros(0, np.int64)
+            v_j = np.zeros(0)
+        rows = np.concatenate([r_h, r_j, c_j])
+        cols = np.concatenate([c_h, c_j, r_j])
+        vals = np.concatenate([v_h, v_j, v_j])
+        N = nF + nW
+        rhs = np.zeros(N)
+        rhs[:nF] = -(q + Hcsr @ dB + shift * dB)[F]
+        if nW:
+            bW = np.where(act_side[W] == 1, u[W], l[W])
+            rhs[nF:] = bW - (Jm[W] @ dB)
+        # symmetric diagonal scaling (inertia-preserving congruence)
+        K0 = _sym_with_diagonal(rows, cols, vals, np.concatenate([hdF, np.zeros(nW)]), N)
+        rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
+        S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
+        SF = S[:nF]
+        Hs = sp.csr_matrix((v_h * S[r_h] * S[c_h], (r_h, c_h)), shape=(nF, nF))
+        Js = sp.csr_matrix((v_j * S[r_j] * S[c_j], (r_j - nF, c_j)), shape=(nW, nF))
+        JTJ = (Js.T @ Js).tocsr()
+        bs = rhs * S
+        sol = None
+        if fixed_delta is not None:
+            deltas = [fixed_delta]
+        elif delta_floor > 0:
+            deltas = delta_floor * 8.0 ** np.arange(12)
+        else:
+            deltas = control.trials()
+        for delta in deltas:
+            # inertia test without an indefinite factorisation: the reduced Hessian of
+            # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
+            # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
+            Ms = None
+            for gamma in (1.0, 1e4, 1e7):
+                Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
+                if is_positive_definite(Mt):
+                    Ms = Mt
+                    break
+            if Ms is None:
+                continue
+            # the KKT system with M in place of H has the same d, and y = y' + gamma b_W; its
+            # matrix [M J'; J -dc I] is quasi-definite, so QDLDL factorises it stably
+            dc = 1e-10
+            Kq = sp.bmat([[Ms, Js.T], [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
+            f = ldl_inertia(Kq)
+            if f is None or f[1] != nF or f[2] != nW:
+                continue
+            fs = f[0]
+            z = fs.solve(bs)
+            for _r in range(10):
+                res = bs - Kq @ z
+                res[nF:] -= dc * z[nF:]
+                if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+                    break
+                z = z + fs.solve(res)
+            z[nF:] += gamma * bs[nF:]
+            z = z * S
+            if not np.all(np.isfinite(z)):
+                active_set_step.reason = "non-finite solution"
+                return None
+            resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
+            sc = 1.0 + np.abs(rhs).max(initial=0.0)
+            if _DEBUG:
+                print(f"       pdas nF={nF} nW={nW} nB={int(B.sum())} delta={delta:.1e} resid={resid:.1e}")
+            if resid > 1e-8 * sc:
+                active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
+                sol = "inconsistent"
+                break
+            if fixed_delta is None and delta_floor == 0:
+                control.last = delta if delta > 0 else control.last
+            sol = (z, delta)
+            break
+        if sol is None:
+            active_set_step.reason = "no inertia correction found"
+            return None
+        if isinstance(sol, str):
+            # the last changes made the active rows inconsistent (too many bounds added at a
+            # degenerate point): go back and make only the more important half of them
+            if prev_side is None or len(last_cand) <= 1:
+                return None
+            act_side = prev_side.copy()
+            last_cand = last_cand[: len(last_cand) // 2]
+            act_side[last_cand] = last_new[last_cand]
+            n_changed = len(last_cand)
+            continue
+        z, delta = sol
+        d = dB.copy()
+        d[F] = z[:nF]
+        y = np.zeros(m + n)
+        if nW:
+            y[W] = z[nF:]
+        # bound multipliers from stationarity (H + delta + shift) d + q + J_W' y_W + y_B = 0
+        st = Hcsr @ d + (delta + shift) * d + q
+        if m > 0:
+            st = st + Jm.T @ y[:m]
+        yb = np.zeros(n)
+        yb[B] = -st[B]
+        y[m:] = yb
+        Ad = A @ d
+        sc = 1.0 + np.abs(q).max(initial=0.0) + np.abs(y).max(initial=0.0)
+        inact = act_side == 0
+        viol_up = inact & (Ad > u + tol * (1 + np.abs(u)))
+        viol_lo = inact & (Ad < l - tol * (1 + np.abs(l)))
+        wrong = ((act_side == 1) & (y < -tol * sc)) | ((act_side == -1) & (y > tol * sc))
+        if _DEBUG:
+            print(f"       pdas viol={int(viol_up.sum() + viol_lo.sum())} wrong={int(wrong.sum())}")
+        if not (viol_up.any() or viol_lo.any() or wrong.any()):
+            y[(act_side == 1) & (y < 0)] = 0.0
+            y[(act_side == -1) & (y > 0)] = 0.0
+            return d, y, act_side, delta
+        # primal-dual active-set update; after two full rounds it is damped (at most half as
+        # many changes as in the previous round, largest violations and wrong-sign multipliers
+        # first), which stops the block oscillations near degenerate (switching) points
+        cand = np.flatnonzero(wrong | viol_up | viol_lo)
+        score = np.zeros(len(l))
+        score[viol_up] = (Ad - u)[viol_up] / (1 + np.abs(u[viol_up]))
+        score[viol_lo] = (l - Ad)[viol_lo] / (1 + np.abs(l[viol_lo]))
+        score[wrong] = np.abs(y[wrong]) / sc
+        cand = cand[np.argsort(-score[cand])]
+        if rnd >= 4 and len(cand) > 1:
+            cand = cand[:max(1, min(len(cand), n_changed // 2))]
+        n_changed = len(cand)
+        new_side = act_side.copy()
+        new_side[wrong] = 0
+        new_side[viol_up] = 1
+        new_side[viol_lo] = -1
+        prev_side, last_cand, last_new = act_side.copy(), cand, new_side
+        act_side[cand] = new_side[cand]
+    active_set_step.reason = f"no active set after {max_rounds} rounds"
+    return None
 
-    try:
-        with warnings.catch_warnings():
-            # an ill-conditioned KKT matrix gives a meaningless step: reject it
-            warnings.simplefilter("error", sla.LinAlgWarning)
-            sol = sla.solve(K, rhs, assume_a="sym")
-    except Exception:  # noqa: BLE001
-        return None
-    if not np.all(np.isfinite(sol)):
-        return None
-    d = sol[:n]
-    y = np.zeros(A.shape[0])
-    y[act] = sol[n:]
-    Ad = A @ d
-    sc = 1.0 + np.abs(rhs).max(initial=0.0)
-    inact = act_side == 0
-    if np.any(inact & (Ad > u + tol * (1 + np.abs(u)))) or np.any(inact & (Ad < l - tol * (1 + np.abs(l)))):
-        return None
-    if np.any((act_side == 1) & (y < -tol * sc)) or np.any((act_side == -1) & (y > tol * sc)):
-        return None
-    y[(act_side == 1) & (y < 0)] = 0.0
-    y[(act_side == -1) & (y > 0)] = 0.0
-    return d, y
+
+
+active_set_step.reason = ""
+
+
+def initial_active_set(l: np.ndarray, u: np.ndarray, y: np.ndarray | None = None, rel: float = 1e-7):
+    """Active set of ``l <= A d <= u``: equalities (``l == u``), and where ``y`` is given, the
+    rows whose multiplier is clearly nonzero (side by its sign)."""
+    act = np.zeros(len(l), int)
+    if y is not None:
+        sc = max(1.0, np.abs(y).max(initial=0.0))
+        act[(y > rel * sc) & (u < INF)] = 1
+        act[(y < -rel * sc) & (l > -INF)] = -1
+    act[l == u] = 2
+    return act
