@@ -91,6 +91,22 @@ class MeshOptions:
     max_intervals: int = 500
     warm_start: bool = True
     extra_points: int = 1
+    #: ``"switch"``: switch detection + ph (ocp/switch_detection.py); ``"ph"``: the ph rule only
+    scheme: str = "switch"
+    #: a control value within ``bound_rtol * (up - lo)`` of a bound counts as on the bound
+    bound_rtol: float = 1e-3
+    #: split points closer than this (in tau) to a boundary or each other are dropped/merged
+    min_switch_gap: float = 1e-9
+    #: Legendre decay rate below which an interval without a located switch is nonsmooth
+    decay_threshold: float = 0.5
+    #: lower degrees / merge intervals with error < merge_ratio * eps
+    merge: bool = False
+    merge_ratio: float = 1e-3
+    #: caps: stop (with a warning) rather than exceed these
+    max_nodes: int = 5000
+    max_time_s: float = 3600.0
+    #: weight of eps_r * int sum(((u - mid) / (up - lo))^2) dt added to the cost (0: off)
+    regularization: float = 0.0
 
     def check(self) -> None:
         if not (isinstance(self.tolerance, (int, float)) and math.isfinite(self.tolerance) and self.tolerance > 0):
@@ -100,6 +116,19 @@ class MeshOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise MethodOptionError(f"mesh option {name} must be a whole number >= {lo}, got {v!r}")
+        if self.scheme not in ("switch", "ph"):
+            raise MethodOptionError(f"mesh option scheme must be 'switch' or 'ph', got {self.scheme!r}")
+        for name in ("bound_rtol", "min_switch_gap", "merge_ratio", "max_time_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0):
+                raise MethodOptionError(f"mesh option {name} must be a positive number, got {v!r}")
+        if isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, (int, np.integer)) \
+                or self.max_nodes < 1:
+            raise MethodOptionError(f"mesh option max_nodes must be a whole number >= 1, got {self.max_nodes!r}")
+        if not isinstance(self.regularization, (int, float)) or isinstance(self.regularization, bool) \
+                or not (self.regularization >= 0):
+            raise MethodOptionError(
+                f"mesh option regularization must be a number >= 0, got {self.regularization!r}")
         if self.max_degree < self.min_degree:
             raise MethodOptionError(
                 f"mesh option max_degree ({self.max_degree}) must be >= min_degree ({self.min_degree})")
@@ -234,6 +263,49 @@ def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray
     return np.asarray(nb), nd
 
 
+def _switch_step(sol, boundaries, degrees, errors, opts):
+    """The switch-aware update (ocp/switch_detection.py) and what it found, for the history."""
+    from .switch_detection import detect_switches, switch_update
+
+    infos = detect_switches(sol, bound_rtol=opts.bound_rtol)
+    new_b, new_d, actions = switch_update(boundaries, degrees, errors, infos, float(sol.t0),
+                                          float(sol.tf), opts, ph_update)
+    found = sorted(float(t) for info in infos for t in info.switches)
+    return new_b, new_d, actions, found
+
+
+def regularized_problem(problem, weight: float):
+    """``problem`` with ``weight * sum_i ((u_i - mid_i) / (up_i - lo_i))^2`` added to its running cost.
+
+    Only controls with finite bounds are regularized.  This selects, among
+    equally good controls on a singular or state-constrained arc (where the
+    unregularized NLP returns chattering controls that no mesh resolves), the
+    one closest to the middle of the bounds; on bang-bang arcs the bound stays
+    active.  It changes the optimum by O(weight) (measured in
+    docs/mesh-refinement.md); the idea is the singular-arc regularization of
+    Pager & Rao (2022).
+    """
+    import copy
+
+    reg = copy.copy(problem)
+    base = problem.running_cost
+    lows = [getattr(c, "lower", None) for c in problem.controls]
+    ups = [getattr(c, "upper", None) for c in problem.controls]
+    terms = [(i, 0.5 * (lo + up), up - lo) for i, (lo, up) in enumerate(zip(lows, ups))
+             if lo is not None and up is not None and math.isfinite(lo) and math.isfinite(up) and up > lo]
+
+    def running_cost(x, u, t, p):
+        L = base(x, u, t, p)
+        add = 0
+        for i, mid, span in terms:
+            add = add + ((u[i] - mid) / span) ** 2
+        return (0 if L is None else L) + float(weight) * add
+
+    reg.running_cost = running_cost
+    reg._ocp_regularization = float(weight)
+    return reg
+
+
 def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], boundaries: np.ndarray) -> np.ndarray:
     """The normalised times tau of all points of a mesh (as Transcription.layout orders them)."""
     tr = transcription_cls(nodes=list(degrees), mesh=list(np.diff(boundaries)), **options)
@@ -290,10 +362,12 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     except TypeError as exc:
         raise MethodOptionError(
             f"unknown mesh option ({exc}); the mesh options are: "
-            "max_iterations, min_degree, max_degree, max_intervals, warm_start, extra_points") from None
+            + ", ".join(f for f in MeshOptions.__dataclass_fields__ if f != "tolerance")) from None
     opts.check()
 
     user_problem = resolve_problem(problem)
+    if opts.regularization > 0:
+        user_problem = regularized_problem(user_problem, opts.regularization)
     dm = getattr(user_problem, "default_method", None)
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
@@ -377,9 +451,19 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             break
         if it == opts.max_iterations - 1:
             break
-        new_b, new_d = ph_update(boundaries, degrees, errors, opts)
+        if time.perf_counter() - t_start > opts.max_time_s:
+            stop_reason = f"max_time_s ({opts.max_time_s:g} s) exceeded"
+            break
+        if opts.scheme == "switch":
+            new_b, new_d, actions, found = _switch_step(sol_it, boundaries, degrees, errors, opts)
+            h["actions"], h["switch_times"] = actions, found
+        else:
+            new_b, new_d = ph_update(boundaries, degrees, errors, opts)
         if len(new_d) > opts.max_intervals:
             stop_reason = f"max_intervals ({opts.max_intervals}) would be exceeded"
+            break
+        if sum(new_d) > opts.max_nodes:
+            stop_reason = f"max_nodes ({opts.max_nodes}) would be exceeded"
             break
         if opts.warm_start:
             current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, new_d, new_b))
@@ -390,6 +474,8 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     sol.extras["mesh_errors"] = np.asarray(errors, float)
     sol.extras["mesh_history"] = history
     sol.stats.update({
+        "mesh_max_error": float(history[-1]["max_error"]),
+        "mesh_regularization": float(opts.regularization),
         "mesh_iterations": len(history), "mesh_converged": bool(converged),
         "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
         "mesh_total_iterations": int(sum(h["nlp_iterations"] for h in history)),
@@ -397,6 +483,8 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         "mesh_options": str(opts.__dict__),
     })
     if not converged:
+        sol.message = (f"{sol.message}; mesh refinement NOT converged: max interval error "
+                       f"{history[-1]['max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
         warnings.warn(
             f"mesh refinement of {user_problem.name!r} stopped after {len(history)} mesh iteration(s) "
             f"({stop_reason}) with max interval error {history[-1]['max_error']:.3g} > mesh_tolerance "

@@ -1,0 +1,377 @@
+"""Switch (nonsmoothness) detection for mesh refinement of bang-bang problems.
+
+Used by :func:`ocp.mesh_refinement.solve_refined` with the mesh option
+``scheme="switch"`` (the default).  Two detectors, both a-posteriori on a
+solved :class:`ocp.Solution`:
+
+* **Control-bound switches** (after Agamawi, Hager & Rao 2020, "Mesh
+  refinement method for optimal control problems with discontinuous control
+  profiles", *Comput. Optim. Appl.*; and Pager & Rao 2022 for the
+  bound/interior junctions): each control value at a collocation point is
+  classified as on its lower bound (``L``), on its upper bound (``U``) or
+  interior (``I``) with a relative tolerance.  Wherever the class changes
+  between two consecutive collocation points (of one interval or of two
+  neighbouring ones) the control has a switch between them.  Its time is
+  estimated as the root of ``u(t) = (lo + up) / 2`` of the interval's control
+  interpolant (bang-bang, ``L <-> U``; bisection on the interpolant, linear
+  interpolation across intervals) or the midpoint of the two points (a junction
+  ``L/U <-> I`` of a bang arc with an interior arc).
+
+* **Legendre-coefficient decay** (Liu, Hager & Rao 2018, "Adaptive mesh
+  refinement method for optimal control using decay rates of Legendre
+  polynomial coefficients", *IEEE Trans. Control Syst. Technol.* 26(4)): the
+  state polynomial of an interval with ``N`` collocation points has Legendre
+  coefficients ``a_0..a_N``; a least-squares fit ``log|a_j| ~ c - sigma j``
+  over the upper half of the coefficients gives the decay rate ``sigma``.  A
+  smooth state has fast (exponential) decay; ``sigma < sigma_min`` marks the
+  interval nonsmooth even when no control sits on a bound.
+
+The mesh update (:func:`switch_update`) then splits a failing interval *at the
+estimated switch times* (the pieces keep the interval's degree, slivers
+shorter than a quarter of it get ``N_min``), a failing nonsmooth interval
+without a located switch at its largest control jump, and treats a smooth
+failing interval with the ph rule of Patterson, Hager & Rao (2015).  Intervals
+far below the tolerance are merged with a neighbour or lowered in degree when
+``merge`` is on (the "mesh size reduction" of Liu, Hager & Rao 2015).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass
+class IntervalInfo:
+    """What the detectors found on one mesh interval (times are physical)."""
+
+    switches: list[float] = field(default_factory=list)    # estimated switch times inside
+    kinds: list[str] = field(default_factory=list)         # "bang-bang" / "junction" per switch
+    controls: list[str] = field(default_factory=list)      # the control of each switch
+    decay_rate: float = math.inf                            # Legendre decay rate of the states
+    jump_time: float | None = None                          # largest control jump (midpoint)
+
+    @property
+    def nonsmooth(self) -> bool:
+        return bool(self.switches)
+
+
+def _classify(v: np.ndarray, lo: float, up: float, rtol: float) -> np.ndarray:
+    """0 = lower bound, 2 = upper bound, 1 = interior (per value)."""
+    span = up - lo if (math.isfinite(lo) and math.isfinite(up) and up > lo) else None
+    out = np.ones(len(v), int)
+    if span is None:
+        return out
+    out[v <= lo + rtol * span] = 0
+    out[v >= up - rtol * span] = 2
+    return out
+
+
+def legendre_decay_rate(values: np.ndarray, nodes: np.ndarray) -> float:
+    """Decay rate ``sigma`` of the Legendre coefficients of the interpolant through ``values``.
+
+    ``values`` (n, m) at ``nodes`` (n,) in [-1, 1]; the rate is the minimum
+    over the m components with a non-negligible polynomial (Liu, Hager & Rao 2018).
+    """
+    from numpy.polynomial import legendre as L
+
+    nodes = np.asarray(nodes, float)
+    values = np.atleast_2d(np.asarray(values, float).T).T
+    n = len(nodes)
+    if n < 4:
+        return math.inf
+    V = L.legvander(nodes, n - 1)
+    try:
+        coef = np.linalg.solve(V, values)             # (n, m)
+    except np.linalg.LinAlgError:
+        return math.inf
+    rate = math.inf
+    j = np.arange(n)
+    tail = j >= max(1, n // 2)
+    for c in coef.T:
+        scale = np.abs(c).max()
+        if not (scale > 0):
+            continue
+        a = np.abs(c[tail]) / scale
+        if a.max() < 1e-9:          # numerically a lower-degree polynomial: smooth
+            continue
+        y = np.log(np.maximum(a, 1e-16))
+        sig = -np.polyfit(j[tail].astype(float), y, 1)[0]
+        rate = min(rate, float(sig))
+    return rate
+
+
+def switching_functions(sol) -> np.ndarray | None:
+    """``sigma_i = dH/du_i`` (H = L + lambda^T f) at the collocation points, or None.
+
+    Uses the transcription's costate estimates; for a control-affine problem the
+    sign of ``sigma_i`` decides which bound is optimal, so a sign change brackets
+    a bang-bang switch (Agamawi, Hager & Rao 2020).
+    """
+    model = sol.model
+    if sol.costate_values is None or model is None or not sol.control_names:
+        return None
+    import casadi as ca
+
+    from .model import hamiltonian_function
+
+    x = ca.SX.sym("x", model.nx); u = ca.SX.sym("u", model.nu)
+    t = ca.SX.sym("t"); p = ca.SX.sym("p", model.np_); lam = ca.SX.sym("lam", model.nx)
+    H = hamiltonian_function(model)(x, u, t, p, lam)
+    dH = ca.Function("dHdu", [x, u, t, p, lam], [ca.jacobian(H, u).T])
+    c = sol.colloc_index
+    n = len(c)
+    P = np.tile(np.asarray(sol.parameter_values, float)[:, None], (1, n))
+    out = np.asarray(dH.map(n)(sol.state_values[c].T, sol.control_values_colloc.T, sol.t[c][None, :], P,
+                               sol.costate_values[c].T), float).T
+    return out if np.all(np.isfinite(out)) else None
+
+
+def _root_linear(ta, tb, fa, fb):
+    return ta + fa / (fa - fb) * (tb - ta) if fa != fb else 0.5 * (ta + tb)
+
+
+def _root_poly(times, vals, t_lo, t_hi, a, b):
+    """Root in [t_lo, t_hi] of the Lagrange interpolant of ``vals`` at ``times`` (interval [a, b])."""
+    from transcriptions.nodes import interpolation_matrix
+
+    span = (b - a) if b > a else 1.0
+    xs = 2.0 * (np.asarray(times, float) - a) / span - 1.0
+
+    def f(tt):
+        return float((interpolation_matrix(xs, np.array([2.0 * (tt - a) / span - 1.0])) @ vals).reshape(-1)[0])
+
+    vals = np.asarray(vals, float).reshape(-1)
+    fa, fb = f(t_lo), f(t_hi)
+    if not (fa * fb < 0):
+        return None
+    for _ in range(80):
+        tm = 0.5 * (t_lo + t_hi)
+        fm = f(tm)
+        if fa * fm <= 0:
+            t_hi, fb = tm, fm
+        else:
+            t_lo, fa = tm, fm
+        if t_hi - t_lo < 1e-15 * max(1.0, abs(t_hi)):
+            break
+    return 0.5 * (t_lo + t_hi)
+
+
+def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
+                    use_switching_function: bool = True) -> list[IntervalInfo]:
+    """Per mesh interval of ``sol``: estimated control switch times and the Legendre decay rate.
+
+    The collocation values of each control are split into runs of one class
+    (lower bound / upper bound / interior).  A lower-bound run and an
+    upper-bound run separated by at most ``max_transition`` interior points are
+    one bang-bang switch, located at the root of the switching function
+    ``dH/du_i`` between the two runs (polynomial interpolant when both ends lie
+    in one interval, linear otherwise), or, without costates or without a sign
+    change there, at the crossing of the mid-level ``(lo + up) / 2`` by the
+    control values.  Any other change of class is a junction of a bound arc
+    with an interior arc, placed at the midpoint of the two points.
+    """
+    segs = sol.segments
+    K = len(segs)
+    infos = [IntervalInfo() for _ in range(K)]
+    lo, up = np.asarray(sol.u_lo, float), np.asarray(sol.u_up, float)
+    names = list(sol.control_names)
+    ts, us, ks = [], [], []
+    for k, seg in enumerate(segs):
+        for j, t in enumerate(seg.control_times):
+            ts.append(float(t)); us.append(np.asarray(seg.control_values[j], float)); ks.append(k)
+    sigma = switching_functions(sol) if use_switching_function else None
+    if sigma is not None and sigma.shape[0] != len(ts):
+        sigma = None
+    bounds = np.r_[[s.t_start for s in segs], segs[-1].t_end] if segs else np.zeros(1)
+
+    def where(t_s):
+        return int(min(max(np.searchsorted(bounds, t_s, side="right") - 1, 0), K - 1))
+
+    def add(t_s, kind, name):
+        k_s = where(t_s)
+        infos[k_s].switches.append(float(t_s)); infos[k_s].kinds.append(kind); infos[k_s].controls.append(name)
+
+    if ts and names:
+        order = np.argsort(ts, kind="stable")
+        T = np.asarray(ts)[order]; U = np.vstack(us)[order]; KK = np.asarray(ks)[order]
+        S = sigma[order] if sigma is not None else None
+        for i, name in enumerate(names):
+            cls = _classify(U[:, i], lo[i], up[i], bound_rtol)
+            # runs: (class, first index, last index)
+            runs = []
+            for j, c in enumerate(cls):
+                if runs and runs[-1][0] == c:
+                    runs[-1][2] = j
+                else:
+                    runs.append([int(c), j, j])
+            r = 0
+            while r < len(runs) - 1:
+                c0, _, e0 = runs[r]
+                c1, s1, e1 = runs[r + 1]
+                if c0 != 1 and c1 == 1 and r + 2 < len(runs) and runs[r + 2][0] == 2 - c0 \
+                        and (e1 - s1 + 1) <= max_transition:
+                    ja, jb = e0, runs[r + 2][1]            # bang-bang through a short interior run
+                    step = 2
+                elif {c0, c1} == {0, 2}:
+                    ja, jb = e0, s1
+                    step = 1
+                else:
+                    add(0.5 * (T[e0] + T[s1]), "junction", name)
+                    r += 1
+                    continue
+                t_s = None
+                if S is not None:
+                    seq = S[ja:jb + 1, i]
+                    sc = np.flatnonzero(np.sign(seq[1:]) != np.sign(seq[:-1]))
+                    if sc.size:
+                        j0 = ja + int(sc[0])
+                        if KK[j0] == KK[j0 + 1]:
+                            seg = segs[KK[j0]]
+                            t_s = _root_poly(seg.control_times, _seg_sigma(S, KK, KK[j0], i),
+                                             T[j0], T[j0 + 1], seg.t_start, seg.t_end)
+                        if t_s is None:
+                            t_s = _root_linear(T[j0], T[j0 + 1], S[j0, i], S[j0 + 1, i])
+                if t_s is None:
+                    level = 0.5 * (lo[i] + up[i])
+                    seq = U[ja:jb + 1, i] - level
+                    sc = np.flatnonzero(np.sign(seq[1:]) != np.sign(seq[:-1]))
+                    j0 = ja + int(sc[0]) if sc.size else ja
+                    if KK[j0] == KK[j0 + 1]:
+                        seg = segs[KK[j0]]
+                        t_s = _root_poly(seg.control_times, np.asarray(seg.control_values, float)[:, i] - level,
+                                         T[j0], T[j0 + 1], seg.t_start, seg.t_end)
+                    if t_s is None:
+                        t_s = _root_linear(T[j0], T[j0 + 1], U[j0, i] - level, U[j0 + 1, i] - level)
+                add(t_s, "bang-bang", name)
+                r += step
+    # decay rates and largest control jumps
+    for k, seg in enumerate(segs):
+        a, b = seg.t_start, seg.t_end
+        span = (b - a) if b > a else 1.0
+        xs = 2.0 * (np.asarray(seg.state_times, float) - a) / span - 1.0
+        infos[k].decay_rate = legendre_decay_rate(seg.state_values, xs)
+        ct = np.asarray(seg.control_times, float)
+        if len(ct) >= 2 and names:
+            rng = np.where(np.isfinite(up - lo) & (up > lo), up - lo, 1.0)
+            du = np.abs(np.diff(np.asarray(seg.control_values, float), axis=0)) / rng
+            j = int(np.argmax(du.max(axis=1)))
+            infos[k].jump_time = 0.5 * (ct[j] + ct[j + 1])
+    return infos
+
+
+def _seg_sigma(S, KK, k, i):
+    return S[KK == k][:, i]
+
+
+def _cluster(points: Sequence[float], gap: float) -> list[float]:
+    """Sorted points with neighbours closer than ``gap`` replaced by their mean."""
+    pts = sorted(points)
+    out: list[list[float]] = []
+    for p in pts:
+        if out and p - out[-1][-1] < gap:
+            out[-1].append(p)
+        else:
+            out.append([p])
+    return [float(np.mean(c)) for c in out]
+
+
+def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray,
+                  infos: Sequence[IntervalInfo], t0: float, tf: float, opts,
+                  ph_update) -> tuple[np.ndarray, list[int], list[str]]:
+    """One mesh update of the switch-aware scheme (see the module docstring).
+
+    ``boundaries`` in tau ([-1, 1]); ``infos`` from :func:`detect_switches` on the
+    solution of this mesh; ``ph_update`` is the ph rule used for smooth intervals.
+    Returns the new boundaries, degrees and one action per old interval
+    (``keep``, ``p``, ``h``, ``split-at-switch``, ``split-at-jump``, ``merge``, ``lower``).
+    """
+    eps = opts.tolerance
+    half = 0.5 * (tf - t0) if tf > t0 else 1.0
+
+    def tau(t):
+        return -1.0 + (t - t0) / half
+
+    nb = [float(boundaries[0])]
+    nd: list[int] = []
+    actions: list[str] = []
+    min_gap = float(opts.min_switch_gap)
+    for k, (n_k, e_k) in enumerate(zip(degrees, errors)):
+        a, b = float(boundaries[k]), float(boundaries[k + 1])
+        n_k = int(n_k)
+        failing = not (e_k <= eps)
+        info = infos[k]
+        if not failing:
+            nb.append(b); nd.append(n_k); actions.append("keep")
+            continue
+        cuts: list[float] = []
+        if info.switches:
+            inside = [tau(t) for t in info.switches]
+            inside = [x for x in _cluster(inside, max(min_gap, 1e-3 * (b - a)))
+                      if a + min_gap < x < b - min_gap]
+            cuts = inside
+            action = "split-at-switch"
+        if not cuts and info.decay_rate < opts.decay_threshold and info.jump_time is not None \
+                and n_k + 1 > opts.max_degree:
+            x = tau(info.jump_time)
+            if a + min_gap < x < b - min_gap:
+                cuts, action = [x], "split-at-jump"
+        if cuts:
+            edges = [a] + cuts + [b]
+            for x0, x1 in zip(edges[:-1], edges[1:]):
+                frac = (x1 - x0) / (b - a)
+                nb.append(float(x1))
+                nd.append(n_k if frac >= 0.25 else int(opts.min_degree))
+            actions.append(action)
+            continue
+        sb, sd = ph_update(np.array([a, b]), [n_k], np.array([e_k]), opts)
+        nb.extend(float(x) for x in sb[1:]); nd.extend(sd)
+        actions.append("p" if len(sd) == 1 else "h")
+    nb[-1] = float(boundaries[-1])
+    nbv = np.asarray(nb)
+    if opts.merge:
+        nbv, nd = merge_update(nbv, nd, boundaries, degrees, errors, actions, opts)
+    return nbv, nd, actions
+
+
+def merge_update(nb: np.ndarray, nd: list[int], old_b: np.ndarray, old_d: Sequence[int],
+                 errors: np.ndarray, actions: list[str], opts) -> tuple[np.ndarray, list[int]]:
+    """Lower the degree of kept intervals far below eps, and merge kept neighbours.
+
+    An interval kept with ``e_k < merge_ratio * eps`` loses one point (down to
+    ``N_min``); two such neighbours of equal degree whose combined length is at
+    most the longer one x 2 merge into one interval of that degree.  (The new
+    mesh is checked by the next solve; an interval made too coarse fails and is
+    refined again, so this never prevents convergence, it only keeps the mesh small.)
+    """
+    eps, ratio = opts.tolerance, opts.merge_ratio
+    # map kept old intervals to their new index (kept intervals are unchanged in nb)
+    out_b = [float(nb[0])]
+    out_d: list[int] = []
+    kept_small = []
+    j = 0
+    pos = 0
+    old_b = np.asarray(old_b, float)
+    # rebuild: walk the new intervals; mark those that are identical to a kept old interval
+    old_pairs = {(round(float(old_b[k]), 15), round(float(old_b[k + 1]), 15)): k
+                 for k in range(len(old_d)) if actions[k] == "keep"}
+    for i in range(len(nd)):
+        key = (round(float(nb[i]), 15), round(float(nb[i + 1]), 15))
+        k = old_pairs.get(key)
+        small = k is not None and errors[k] < ratio * eps
+        if small:
+            d = max(int(opts.min_degree), nd[i] - 1)
+            if out_d and kept_small and kept_small[-1] and out_d[-1] == d and \
+                    (nb[i + 1] - out_b[-2]) <= 2.0 * max(nb[i + 1] - nb[i], out_b[-1] - out_b[-2]) and \
+                    errors[k] < ratio * eps * 1e-2:
+                out_b[-1] = float(nb[i + 1])        # merge with the previous small interval
+                kept_small[-1] = False              # merge once per pass
+                continue
+            out_b.append(float(nb[i + 1])); out_d.append(d); kept_small.append(True)
+        else:
+            out_b.append(float(nb[i + 1])); out_d.append(int(nd[i])); kept_small.append(False)
+    del j, pos
+    return np.asarray(out_b), out_d
