@@ -102,6 +102,8 @@ class MeshOptions:
     #: lower degrees / merge intervals with error < merge_ratio * eps
     merge: bool = False
     merge_ratio: float = 1e-3
+    #: free mesh points at bang-bang switches, with the control fixed on the arcs beside them
+    free_switches: bool = True
     #: caps: stop (with a warning) rather than exceed these
     max_nodes: int = 5000
     max_time_s: float = 3600.0
@@ -263,15 +265,15 @@ def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray
     return np.asarray(nb), nd
 
 
-def _switch_step(sol, boundaries, degrees, errors, opts):
+def _switch_step(sol, boundaries, degrees, errors, opts, free_set=frozenset()):
     """The switch-aware update (ocp/switch_detection.py) and what it found, for the history."""
     from .switch_detection import detect_switches, switch_update
 
     infos = detect_switches(sol, bound_rtol=opts.bound_rtol)
     new_b, new_d, actions = switch_update(boundaries, degrees, errors, infos, float(sol.t0),
-                                          float(sol.tf), opts, ph_update)
+                                          float(sol.tf), opts, ph_update, free_set)
     found = sorted(float(t) for info in infos for t in info.switches)
-    return new_b, new_d, actions, found
+    return new_b, new_d, actions, found, infos
 
 
 def regularized_problem(problem, weight: float):
@@ -415,12 +417,24 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     converged = False
     stop_reason = "max_mesh_iterations"
     current_guess = guess
+    free: list[int] = []                       # free mesh points (boundary ids) of the current mesh
+    fixed: dict[int, dict[int, float]] = {}    # controls fixed on known bang arcs
+    use_free = opts.scheme == "switch" and opts.free_switches
+    polish = False                             # this solve re-checks a converged free/fixed mesh
     for it in range(opts.max_iterations):
         t_it = time.perf_counter()
+        t_opts_it = dict(t_opts)
+        if free or fixed:
+            t_opts_it.update(free_boundaries=list(free), fixed_controls=fixed,
+                             min_boundary_gap=opts.min_switch_gap)
         sol_it = solve(user_problem, transcription=tcls, nodes=list(degrees), solver=solver,
-                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts,
+                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts_it,
                        transforms=transforms, guess=current_guess, progress=progress, verify=False,
                        **solver_options)
+        if free and sol_it.success:            # the optimised mesh points
+            tb = np.r_[[sg.t_start for sg in sol_it.segments], sol_it.segments[-1].t_end]
+            boundaries = -1.0 + 2.0 * (tb - sol_it.t0) / (sol_it.tf - sol_it.t0)
+            boundaries[0], boundaries[-1] = -1.0, 1.0
         errors = interval_errors(sol_it, extra_points=opts.extra_points) if sol_it.success else \
             np.full(len(degrees), math.nan)
         wall = time.perf_counter() - t_it
@@ -437,6 +451,9 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             "wall_time_s": float(wall), "status": sol_it.status,
             "objective": float(sol_it.objective), "final_time": float(sol_it.tf),
             "warm_start": bool(it > 0 and opts.warm_start), "tolerance": float(opts.tolerance),
+            "free_boundaries": list(free), "fixed_controls": {str(k): {str(i): v for i, v in d.items()}
+                                                              for k, d in fixed.items()},
+            "polish": bool(polish),
         })
         h = history[-1]
         _log.info("mesh iteration %d: %d intervals, %d nodes, max error %.3e, tf %.8g, %d NLP iterations, "
@@ -447,16 +464,33 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             stop_reason = f"NLP status {sol_it.status}"
             break
         if np.all(errors <= opts.tolerance):
+            if fixed and not polish:
+                # the tolerance is met with controls fixed on the detected bang arcs: solve once more
+                # on the same (optimised) mesh with every control free to confirm the structure
+                polish, free, fixed = True, [], {}
+                if opts.warm_start:
+                    current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, degrees, boundaries))
+                continue
             converged, stop_reason = True, "tolerance met"
             break
+        if polish:            # the check with free controls failed: go on without fixed structure
+            use_free = False
+        polish = False
         if it == opts.max_iterations - 1:
             break
         if time.perf_counter() - t_start > opts.max_time_s:
             stop_reason = f"max_time_s ({opts.max_time_s:g} s) exceeded"
             break
         if opts.scheme == "switch":
-            new_b, new_d, actions, found = _switch_step(sol_it, boundaries, degrees, errors, opts)
+            new_b, new_d, actions, found, infos = _switch_step(sol_it, boundaries, degrees, errors, opts,
+                                                               set(free))
             h["actions"], h["switch_times"] = actions, found
+            if use_free:
+                from .switch_detection import plan_free_switches
+
+                free, fixed = plan_free_switches(new_b, infos, sol_it, opts)
+            else:
+                free, fixed = [], {}
         else:
             new_b, new_d = ph_update(boundaries, degrees, errors, opts)
         if len(new_d) > opts.max_intervals:

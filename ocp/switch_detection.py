@@ -51,6 +51,9 @@ class IntervalInfo:
     switches: list[float] = field(default_factory=list)    # estimated switch times inside
     kinds: list[str] = field(default_factory=list)         # "bang-bang" / "junction" per switch
     controls: list[str] = field(default_factory=list)      # the control of each switch
+    index: list[int] = field(default_factory=list)         # the control's index
+    sides: list[tuple[int, int]] = field(default_factory=list)   # class before / after (0 lo, 2 up)
+    across: list[int] = field(default_factory=list)        # boundary id between the two points, or -1
     decay_rate: float = math.inf                            # Legendre decay rate of the states
     jump_time: float | None = None                          # largest control jump (midpoint)
 
@@ -191,9 +194,14 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
     def where(t_s):
         return int(min(max(np.searchsorted(bounds, t_s, side="right") - 1, 0), K - 1))
 
-    def add(t_s, kind, name):
+    def add(t_s, kind, name, i=-1, sides=(1, 1), ka=0, kb=0):
         k_s = where(t_s)
-        infos[k_s].switches.append(float(t_s)); infos[k_s].kinds.append(kind); infos[k_s].controls.append(name)
+        if ka != kb:     # the two points lie in neighbouring intervals: keep it on their side
+            k_s = min(max(k_s, ka), kb)
+        info = infos[k_s]
+        info.switches.append(float(t_s)); info.kinds.append(kind); info.controls.append(name)
+        info.index.append(int(i)); info.sides.append((int(sides[0]), int(sides[1])))
+        info.across.append(int(kb) if kb == ka + 1 else -1)
 
     if ts and names:
         order = np.argsort(ts, kind="stable")
@@ -220,7 +228,7 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
                     ja, jb = e0, s1
                     step = 1
                 else:
-                    add(0.5 * (T[e0] + T[s1]), "junction", name)
+                    add(0.5 * (T[e0] + T[s1]), "junction", name, i, (c0, c1), KK[e0], KK[s1])
                     r += 1
                     continue
                 t_s = None
@@ -246,7 +254,7 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
                                          T[j0], T[j0 + 1], seg.t_start, seg.t_end)
                     if t_s is None:
                         t_s = _root_linear(T[j0], T[j0 + 1], U[j0, i] - level, U[j0 + 1, i] - level)
-                add(t_s, "bang-bang", name)
+                add(t_s, "bang-bang", name, i, (c0, runs[r + step][0]), KK[ja], KK[jb])
                 r += step
     # decay rates and largest control jumps
     for k, seg in enumerate(segs):
@@ -281,7 +289,7 @@ def _cluster(points: Sequence[float], gap: float) -> list[float]:
 
 def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray,
                   infos: Sequence[IntervalInfo], t0: float, tf: float, opts,
-                  ph_update) -> tuple[np.ndarray, list[int], list[str]]:
+                  ph_update, free_set=frozenset()) -> tuple[np.ndarray, list[int], list[str]]:
     """One mesh update of the switch-aware scheme (see the module docstring).
 
     ``boundaries`` in tau ([-1, 1]); ``infos`` from :func:`detect_switches` on the
@@ -309,9 +317,10 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
             continue
         cuts: list[float] = []
         if info.switches:
-            inside = [tau(t) for t in info.switches]
-            inside = [x for x in _cluster(inside, max(min_gap, 1e-3 * (b - a)))
-                      if a + min_gap < x < b - min_gap]
+            inside = [tau(t) for t, acr in zip(info.switches, info.across)
+                      if not (acr >= 0 and acr in free_set)]      # a free mesh point already holds it
+            gap = min_gap if opts.free_switches else max(min_gap, 1e-3 * (b - a))
+            inside = [x for x in _cluster(inside, gap) if a + min_gap < x < b - min_gap]
             cuts = inside
             action = "split-at-switch"
         if not cuts and info.decay_rate < opts.decay_threshold and info.jump_time is not None \
@@ -375,3 +384,58 @@ def merge_update(nb: np.ndarray, nd: list[int], old_b: np.ndarray, old_d: Sequen
             out_b.append(float(nb[i + 1])); out_d.append(int(nd[i])); kept_small.append(False)
     del j, pos
     return np.asarray(out_b), out_d
+
+
+def plan_free_switches(new_b: np.ndarray, infos: Sequence[IntervalInfo], sol, opts,
+                       tol_tau: float = 1e-12) -> tuple[list[int], dict[int, dict[int, float]]]:
+    """Free mesh points at bang-bang switches and the controls fixed on the arcs beside them.
+
+    A boundary of the new mesh ``new_b`` (tau) that coincides with a detected
+    bang-bang switch of control ``i`` (a cut at the estimated switch time, or
+    an existing boundary the control switches across) becomes a decision
+    variable when, in the solution ``sol`` of the current mesh, control ``i``
+    sits on one bound at every collocation point of the new interval on its
+    left and on the other bound on its right; control ``i`` is then fixed to
+    those bounds on the two intervals (Agamawi, Hager & Rao 2020: with the arcs
+    known the switch time is a variable and lands exactly on a mesh point).
+    Returns (free boundary ids, {interval: {control index: value}}).
+    """
+    t0, tf = float(sol.t0), float(sol.tf)
+    half = 0.5 * (tf - t0) if tf > t0 else 1.0
+    lo, up = np.asarray(sol.u_lo, float), np.asarray(sol.u_up, float)
+    # switch locations in tau: (tau, control index, class before, class after)
+    locs = []
+    old_b = np.r_[[seg.t_start for seg in sol.segments], sol.segments[-1].t_end]
+    for info in infos:
+        for t_s, kind, i, sides, acr in zip(info.switches, info.kinds, info.index, info.sides, info.across):
+            if kind != "bang-bang" or i < 0:
+                continue
+            x = -1.0 + (old_b[acr] - t0) / half if acr >= 0 else -1.0 + (t_s - t0) / half
+            locs.append((x, i, sides[0], sides[1]))
+            if acr >= 0:      # also the in-interval estimate (it becomes a cut when not at a free point)
+                locs.append((-1.0 + (t_s - t0) / half, i, sides[0], sides[1]))
+    ct = np.concatenate([seg.control_times for seg in sol.segments]) if sol.segments else np.zeros(0)
+    cv = np.vstack([seg.control_values for seg in sol.segments]) if sol.segments else np.zeros((0, len(lo)))
+    ctau = -1.0 + (ct - t0) / half
+    K = len(new_b) - 1
+
+    def cls_on(j, i):
+        m = (ctau > new_b[j]) & (ctau < new_b[j + 1])
+        if not m.any():
+            return None
+        cl = _classify(cv[m, i], lo[i], up[i], opts.bound_rtol)
+        c = set(cl.tolist()) - {1}
+        # one bound, plus at most a short transition (the interior points next to the switch)
+        return c.pop() if len(c) == 1 and int(np.sum(cl == 1)) <= 3 else None
+
+    free: set[int] = set()
+    fixed: dict[int, dict[int, float]] = {}
+    for x, i, c0, c1 in locs:
+        kb = int(np.argmin(np.abs(new_b - x)))
+        if not (0 < kb < K) or abs(new_b[kb] - x) > 2.0 * opts.min_switch_gap + tol_tau:
+            continue
+        if cls_on(kb - 1, i) == c0 and cls_on(kb, i) == c1:
+            for j, c in ((kb - 1, c0), (kb, c1)):
+                fixed.setdefault(j, {})[i] = float(lo[i] if c == 0 else up[i])
+            free.add(kb)
+    return sorted(free), fixed

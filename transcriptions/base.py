@@ -109,6 +109,14 @@ class Layout:
     path_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))    # (n_path, n_colloc)
     boundary_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     defect_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    # free mesh points: boundary ids (1..K-1) that are decision variables, their V indices and
+    # tau bounds, and the linear maps tau = tau_map @ b, frac_c = frac_map @ b (b: all K+1 boundaries)
+    free_boundaries: list = field(default_factory=list)
+    b_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    b_lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    b_upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tau_map: Any = None
+    frac_map: Any = None
 
 
 class Transcription:
@@ -135,11 +143,17 @@ class Transcription:
                  mesh: Sequence[float] | None = None, **options: Any):
         import warnings
 
+        free = options.pop("free_boundaries", None)
+        #: {interval k: {control index: value}}: controls fixed on an interval (a known bang arc)
+        self.fixed_controls = {int(k): {int(i): float(v) for i, v in d.items()}
+                               for k, d in (options.pop("fixed_controls", None) or {}).items()}
+        self.min_boundary_gap = float(options.pop("min_boundary_gap", 1e-9))
         self.nodes = self.default_nodes if nodes is None else nodes
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer, list, tuple, np.ndarray)):
             raise MethodOptionError(f"nodes must be a whole number >= {self.min_nodes}, got {nodes!r}")
         self.boundaries = mesh_boundaries(intervals, mesh)
         self.degrees = as_degrees(self.nodes, len(self.boundaries) - 1, self.min_nodes)
+        self.free_boundaries = _check_free_boundaries(free, self.boundaries, self.min_boundary_gap)
         self.options = dict(self.option_defaults)
         for key, value in options.items():
             if key not in self.option_defaults:
@@ -208,8 +222,31 @@ class Transcription:
             x_index[:, j] = np.arange(n, n + nx); n += nx
             if is_ctrl[j]:
                 u_index[:, pos[j]] = np.arange(n, n + nu); n += nu
-        return Layout(b, list(self.degrees), schemes, tau, ipoints, icolloc, colloc,
-                      x_index, u_index, p_index, t0_index, tf_index, n)
+        lay = Layout(b, list(self.degrees), schemes, tau, ipoints, icolloc, colloc,
+                     x_index, u_index, p_index, t0_index, tf_index, n)
+        if self.free_boundaries:
+            # free mesh points (Agamawi, Hager & Rao 2020): the boundaries listed are decision
+            # variables; the points' tau and the interval lengths are linear in them
+            K = len(schemes)
+            free = sorted(self.free_boundaries)
+            lay.free_boundaries = free
+            lay.b_index = np.arange(n, n + len(free)); lay.n = n + len(free)
+            lay.b_lower = np.array([self.free_boundaries[k][0] for k in free])
+            lay.b_upper = np.array([self.free_boundaries[k][1] for k in free])
+            tr_, tc_, tv_ = [], [], []
+            for k, sc in enumerate(schemes):
+                w = (sc.points + 1.0) * 0.5
+                for j, pid in enumerate(ipoints[k]):
+                    if k > 0 and j == 0:
+                        continue                     # shared with the previous interval (= b_k)
+                    tr_ += [pid, pid]; tc_ += [k, k + 1]; tv_ += [1.0 - w[j], w[j]]
+            lay.tau_map = _sparse(tr_, tc_, tv_, len(tau), K + 1)
+            fr_, fc_, fv_ = [], [], []
+            for k, cids in enumerate(icolloc):
+                for c in cids:
+                    fr_ += [int(c), int(c)]; fc_ += [k, k + 1]; fv_ += [-0.5, 0.5]
+            lay.frac_map = _sparse(fr_, fc_, fv_, len(colloc), K + 1)
+        return lay
 
     # -- guess ------------------------------------------------------------------------
     def initial_guess(self, model: ProblemModel, layout: Layout, guess: dict | None = None):
@@ -310,6 +347,17 @@ class Transcription:
         if lay.tf_index is not None:
             x_scale[lay.tf_index], x0[lay.tf_index] = stf, tfg
             lbx[lay.tf_index], ubx[lay.tf_index] = model.tf.lower, model.tf.upper
+        for k, d in self.fixed_controls.items():
+            if not (0 <= k < len(lay.schemes)):
+                raise MethodOptionError(f"fixed_controls: no interval {k} (the mesh has {len(lay.schemes)})")
+            for i, v in d.items():
+                if not (0 <= i < nu) or not (model.u_lo[i] <= v <= model.u_up[i]):
+                    raise MethodOptionError(f"fixed_controls: control {i} = {v} on interval {k} is invalid")
+                idx = lay.u_index[i, lay.interval_colloc[k]]
+                lbx[idx] = ubx[idx] = x0[idx] = v
+        if len(lay.b_index):
+            x0[lay.b_index] = lay.boundaries[lay.free_boundaries]
+            lbx[lay.b_index], ubx[lay.b_index] = lay.b_lower, lay.b_upper
 
         # Symbols: V scaled, physical quantities as expressions of V.  The skeleton is MX
         # (the dense per-interval matrices stay single sparse-matrix nodes, so building the
@@ -324,7 +372,16 @@ class Transcription:
         T0 = Vp[lay.t0_index] if lay.t0_index is not None else S(model.t0.fixed)
         TF = Vp[lay.tf_index] if lay.tf_index is not None else S(model.tf.fixed)
         half = (TF - T0) * 0.5
-        tau = ca.DM(lay.tau).T
+        free = bool(len(lay.b_index))
+        if free:
+            bsym = [S(float(x)) for x in lay.boundaries]
+            for i, k in enumerate(lay.free_boundaries):
+                bsym[k] = Vp[int(lay.b_index[i])]
+            Bvec = ca.vertcat(*bsym)
+            tau = ca.mtimes(ca.DM(lay.tau_map), Bvec).T     # 1 x npts, linear in the free boundaries
+            fc_sym = ca.mtimes(ca.DM(lay.frac_map), Bvec)    # nc x 1: d tau / d xi per colloc point
+        else:
+            tau = ca.DM(lay.tau).T
         times = T0 + half * (tau + 1.0)                    # 1 x npts
         Xc = X[:, lay.colloc.tolist()]
         tc = times[:, lay.colloc.tolist()]
@@ -334,10 +391,14 @@ class Transcription:
         # defects: for interval k, A_k X_k^T - (h_k/2) B_k F_k^T, stacked with sparse matrices
         A_rows, A_cols, A_vals, B_rows, B_cols, B_vals = [], [], [], [], [], []
         wq = np.zeros(nc)
+        w0 = np.zeros(nc)
         r0 = 0
         defect_interval = []
         for k, sc in enumerate(lay.schemes):
             frac = 0.5 * (lay.boundaries[k + 1] - lay.boundaries[k])   # d tau / d xi
+            if free:
+                np.add.at(w0, lay.interval_colloc[k], sc.weights)
+                frac = 1.0        # applied symbolically (fc_sym) below
             ids, cids = lay.interval_points[k], lay.interval_colloc[k]
             nd = sc.A.shape[0]
             ra, ca_ = np.nonzero(sc.A)
@@ -350,7 +411,10 @@ class Transcription:
         nd_total = r0
         Ag = ca.DM.triplet(A_rows, A_cols, ca.DM(A_vals), nd_total, npts) if A_vals else ca.DM(nd_total, npts)
         Bg = ca.DM.triplet(B_rows, B_cols, ca.DM(B_vals), nd_total, nc) if B_vals else ca.DM(nd_total, nc)
-        defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc, Bg.T)   # nx x nd_total
+        if free:
+            defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc * ca.repmat(fc_sym.T, nx, 1), Bg.T)
+        else:
+            defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc, Bg.T)   # nx x nd_total
         defects = defects / ca.repmat(ca.DM(sx), 1, nd_total)
         g_parts = [ca.reshape(defects, -1, 1)]
         lbg = [np.zeros(nx * nd_total)]
@@ -388,6 +452,16 @@ class Transcription:
             g_parts.append((TF - T0) / stf)
             lbg.append(np.array([1e-8])); ubg.append(np.array([np.inf])); gsc.append(np.array([stf]))
             row += 1
+        if free:
+            # order of neighbouring free boundaries: b_{k+1} - b_k >= min gap
+            pairs = [(i, i + 1) for i in range(len(lay.free_boundaries) - 1)
+                     if lay.free_boundaries[i + 1] == lay.free_boundaries[i] + 1]
+            for i, j in pairs:
+                g_parts.append(Vp[int(lay.b_index[j])] - Vp[int(lay.b_index[i])])
+                lbg.append(np.array([self.min_boundary_gap])); ubg.append(np.array([np.inf]))
+                gsc.append(np.array([1.0]))
+                row += 1
+            wq = w0 * (np.asarray(lay.frac_map @ lay.boundaries).reshape(-1))
 
         # objective
         J = S(0)
@@ -395,7 +469,7 @@ class Transcription:
             J = J + model.terminal_cost(T0, X[:, 0], TF, X[:, -1], P)
         if model.running_cost is not None and nc:
             Lc = model.running_cost.map(nc)(Xc, U, tc, Prep)          # 1 x nc
-            J = J + half * ca.mtimes(Lc, ca.DM(wq))
+            J = J + half * ca.mtimes(Lc, (ca.DM(w0) * fc_sym) if free else ca.DM(wq))
         fn = ca.Function("J", [V], [J])
         f0 = float(fn(x0 / x_scale))
         if not math.isfinite(f0):
@@ -446,6 +520,20 @@ class TranscribedProblem:
         tr, model, lay, nlp = self.transcription, self.model, self.layout, self.nlp
         xphys = nlp.unscale_x(result.x)
         t0, tf, P, X, U = tr.unpack(model, lay, xphys)
+        quadrature = self.quadrature
+        if len(lay.b_index):
+            # the optimised free mesh points: a copy of the layout on the final mesh
+            import copy
+
+            bnd = np.array(lay.boundaries, float)
+            bnd[lay.free_boundaries] = xphys[lay.b_index]
+            w0 = np.zeros(len(lay.colloc))
+            for k, sc in enumerate(lay.schemes):
+                np.add.at(w0, lay.interval_colloc[k], sc.weights)
+            lay = copy.copy(lay)
+            lay.boundaries = bnd
+            lay.tau = np.asarray(lay.tau_map @ bnd, float).reshape(-1)
+            quadrature = w0 * np.asarray(lay.frac_map @ bnd, float).reshape(-1)
         times = t0 + (tf - t0) * (lay.tau + 1.0) * 0.5
         segments = []
         for k, sc in enumerate(lay.schemes):
@@ -506,7 +594,7 @@ class TranscribedProblem:
             sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
             # mu(t) of the augmented Hamiltonian L + lam^T f + mu^T c at the collocation points:
             # the NLP multiplier over the physical quadrature weight (dt of that point)
-            dt_w = (tf - t0) * 0.5 * self.quadrature
+            dt_w = (tf - t0) * 0.5 * quadrature
             with np.errstate(divide="ignore", invalid="ignore"):
                 sol.extras["path_multipliers"] = sol.extras["lam_path"] / dt_w[:, None]
         if lam_x is not None:
@@ -515,6 +603,44 @@ class TranscribedProblem:
             sol.extras["lam_x_final"] = np.asarray(lam_x, float)[lay.x_index[:, -1]].copy()
         sol.attach(model)
         return sol
+
+
+def _sparse(rows, cols, vals, m, n):
+    """A scipy CSR matrix (m, n) from triplets (duplicates summed)."""
+    from scipy.sparse import csr_matrix
+
+    return csr_matrix((np.asarray(vals, float), (np.asarray(rows, int), np.asarray(cols, int))), shape=(m, n))
+
+
+def _check_free_boundaries(free, boundaries: np.ndarray, gap: float) -> dict[int, tuple[float, float]]:
+    """Normalise ``free_boundaries`` to {k: (lower, upper)} in tau (interior boundaries only).
+
+    ``free`` is None, a sequence of boundary ids ``k`` (1..K-1; bounds: the
+    neighbouring boundaries +- ``gap``) or a dict ``{k: (lower, upper)}`` with
+    bounds in tau in (-1, 1).  Neighbouring free boundaries are kept in order by
+    a linear constraint ``b_{k+1} - b_k >= gap``.
+    """
+    if free is None:
+        return {}
+    K = len(boundaries) - 1
+    items = free.items() if isinstance(free, dict) else ((k, None) for k in free)
+    out: dict[int, tuple[float, float]] = {}
+    for k, bd in items:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not (0 < int(k) < K):
+            raise MethodOptionError(
+                f"free_boundaries: {k!r} is not an interior mesh boundary (1..{K - 1} for {K} intervals)")
+        k = int(k)
+        if bd is None:
+            lo, up = float(boundaries[k - 1]) + gap, float(boundaries[k + 1]) - gap
+        else:
+            lo, up = (float(v) for v in bd)
+        lo, up = max(lo, -1.0 + gap), min(up, 1.0 - gap)
+        if not (lo <= boundaries[k] <= up):
+            raise MethodOptionError(
+                f"free_boundaries: boundary {k} at tau = {boundaries[k]:.6g} lies outside its bounds "
+                f"[{lo:.6g}, {up:.6g}]")
+        out[k] = (lo, up)
+    return out
 
 
 def _fixed(index: np.ndarray, value: np.ndarray, i: int):
