@@ -96,7 +96,7 @@ class MeshOptions:
     #: a control value within ``bound_rtol * (up - lo)`` of a bound counts as on the bound
     bound_rtol: float = 1e-3
     #: split points closer than this (in tau) to a boundary or each other are dropped/merged
-    min_switch_gap: float = 1e-9
+    min_switch_gap: float = 1e-7
     #: Legendre decay rate below which an interval without a located switch is nonsmooth
     decay_threshold: float = 0.5
     #: lower degrees / merge intervals with error < merge_ratio * eps

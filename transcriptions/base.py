@@ -147,7 +147,7 @@ class Transcription:
         #: {interval k: {control index: value}}: controls fixed on an interval (a known bang arc)
         self.fixed_controls = {int(k): {int(i): float(v) for i, v in d.items()}
                                for k, d in (options.pop("fixed_controls", None) or {}).items()}
-        self.min_boundary_gap = float(options.pop("min_boundary_gap", 1e-9))
+        self.min_boundary_gap = float(options.pop("min_boundary_gap", 1e-6))
         self.nodes = self.default_nodes if nodes is None else nodes
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer, list, tuple, np.ndarray)):
             raise MethodOptionError(f"nodes must be a whole number >= {self.min_nodes}, got {nodes!r}")

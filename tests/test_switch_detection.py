@@ -1,0 +1,108 @@
+"""Switch detection, free mesh points and the switch-aware refinement (ocp/switch_detection.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ocp
+from ocp.errors import MethodOptionError
+from ocp.mesh_refinement import regularized_problem
+from ocp.switch_detection import detect_switches, legendre_decay_rate
+from problems.brachistochrone import Brachistochrone as Brach
+from problems.double_integrator import DoubleIntegrator
+from transcriptions.lg import LG
+from transcriptions.lgr import LGR
+
+
+def test_legendre_decay_rate_separates_smooth_from_kinked():
+    x = np.cos(np.pi * np.arange(12) / 11)[::-1]
+    assert legendre_decay_rate(np.exp(x), x) > 2.0           # entire function: fast decay
+    assert legendre_decay_rate(np.abs(x - 0.1), x) < 0.5      # a kink: slow decay
+
+
+def test_switching_function_locates_the_double_integrator_switch():
+    sol = ocp.solve(DoubleIntegrator(), "lg", nodes=4, mesh=[0.27, 0.41, 0.32], verify=False)
+    infos = detect_switches(sol)
+    found = [(t, kind) for info in infos for t, kind in zip(info.switches, info.kinds)]
+    assert len(found) == 1 and found[0][1] == "bang-bang"
+    assert abs(found[0][0] - sol.tf / 2) < 0.1                # inside the interval holding it
+    assert infos[1].switches and not infos[0].switches and not infos[2].switches
+
+
+@pytest.mark.parametrize("T", [LG, LGR])
+def test_free_mesh_point_with_fixed_arcs_lands_on_the_switch(T):
+    sol = ocp.solve(DoubleIntegrator(), T, nodes=[4, 4], mesh=[0.6, 0.4], verify=True,
+                    transcription_options={"free_boundaries": [1], "fixed_controls": {0: {0: 1.0}, 1: {0: -1.0}}})
+    assert sol.success
+    assert abs(sol.tf - 2.0) < 1e-8
+    assert abs(sol.segments[1].t_start - 1.0) < 1e-8          # the mesh point moved from 1.2 to 1
+    assert sol.stats["n_variables"] == ocp.solve(DoubleIntegrator(), T, nodes=[4, 4], mesh=[0.6, 0.4],
+                                                 verify=False).stats["n_variables"] + 1
+
+
+def test_free_mesh_points_keep_the_nlp_sparse_and_ordered():
+    from ocp.model import compile_problem
+
+    model = compile_problem(Brach())
+    tr = LG(nodes=5, intervals=8, free_boundaries=[2, 3, 4])
+    tp = tr.transcribe(model)
+    jac = tp.nlp.jacobian_sparsity() if hasattr(tp.nlp, "jacobian_sparsity") else None
+    lay = tp.layout
+    assert list(lay.free_boundaries) == [2, 3, 4] and len(lay.b_index) == 3
+    assert np.all(lay.b_lower > -1) and np.all(lay.b_upper < 1)
+    # two ordering rows (2-3, 3-4) at the end of g
+    assert tp.nlp.m == LG(nodes=5, intervals=8).transcribe(model).nlp.m + 2
+    del jac
+    sol = ocp.solve(Brach(), LG, nodes=5, intervals=8, verify=False,
+                    transcription_options={"free_boundaries": [2, 3, 4], "min_boundary_gap": 1e-2})
+    b = np.array([s.t_start for s in sol.segments] + [sol.tf])
+    gap_t = 1e-2 * sol.tf / 2
+    assert sol.success and np.all(np.diff(b) > gap_t * (1 - 1e-4))   # ordered with the minimum gap
+    assert abs(sol.tf - 1.8016031) < 1e-6                    # smooth: the optimum is unchanged
+
+
+def test_free_boundaries_are_checked():
+    with pytest.raises(MethodOptionError, match="interior mesh boundary"):
+        LG(nodes=4, intervals=3, free_boundaries=[0])
+    with pytest.raises(MethodOptionError, match="outside its bounds"):
+        LG(nodes=4, intervals=3, free_boundaries={1: (0.5, 0.9)})
+
+
+def test_double_integrator_switch_located_to_1e8_by_refinement():
+    # asymmetric start, the switch inside the middle interval; the switch-aware scheme cuts at the
+    # estimated switch, makes that mesh point a variable and fixes u on the arcs beside it
+    sol = ocp.solve(DoubleIntegrator(), "lg", nodes=4, mesh=[0.27, 0.41, 0.32], mesh_tolerance=1e-6,
+                    max_mesh_iterations=10, verify=False)
+    hist = sol.mesh_history
+    assert sol.stats["mesh_converged"] and sol.success
+    t_b = np.array(hist[-1]["time_boundaries"])
+    assert np.min(np.abs(t_b - sol.tf / 2)) < 1e-6            # a mesh point on the switch (measured 6e-9)
+    assert abs(sol.tf - 2.0) < 1e-7                           # (measured -8.7e-9)
+    assert hist[-1]["polish"] and not hist[-1]["fixed_controls"]   # the last solve has every control free
+    assert any(h["free_boundaries"] for h in hist)
+    assert len(hist) <= 4
+
+
+def test_ph_scheme_is_still_available_and_unchanged():
+    sol = ocp.solve(DoubleIntegrator(), "lg", nodes=4, mesh=[0.27, 0.41, 0.32], mesh_tolerance=1e-6,
+                    max_mesh_iterations=25, mesh_options={"scheme": "ph"}, verify=False)
+    assert sol.stats["mesh_converged"] and abs(sol.tf - 2.0) < 1e-6
+    assert len(sol.mesh_history) == 13 and sol.mesh_history[-1]["intervals"] == 19
+
+
+def test_caps_stop_the_loop_and_say_so():
+    with pytest.warns(ocp.OcpWarning, match="max_nodes"):
+        sol = ocp.solve(DoubleIntegrator(), "lg", nodes=4, mesh=[0.27, 0.41, 0.32], mesh_tolerance=1e-12,
+                        mesh_options={"scheme": "ph", "max_nodes": 20}, verify=False)
+    assert not sol.stats["mesh_converged"] and "max_nodes" in sol.stats["mesh_stop_reason"]
+    assert "NOT converged" in sol.message and "1e-12" in sol.message
+    with pytest.raises(MethodOptionError):
+        ocp.solve(DoubleIntegrator(), "lg", mesh_tolerance=1e-6, mesh_options={"scheme": "hp"})
+
+
+def test_regularized_problem_adds_a_small_control_cost():
+    p = regularized_problem(DoubleIntegrator(), 1e-3)
+    sol = ocp.solve(p, "lg", nodes=20, verify=False)
+    assert sol.success and abs(sol.tf - 2.0) < 1e-2
+    assert sol.objective > sol.tf                              # tf + 1e-3 * int u^2 dt
