@@ -381,7 +381,8 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         solver = dm.solver if dm is not None else "ipopt"
     solver_options = dict(solver_options)
     given = {**(options or {}), **solver_options}
-    if solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt"):
+    is_ipopt = solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")
+    if is_ipopt:
         if "mumps_pivot_order" not in given:
             # QAMD (quasi-dense rows: the free final time couples every node): measured in
             # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
@@ -427,10 +428,14 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         if free or fixed:
             t_opts_it.update(free_boundaries=list(free), fixed_controls=fixed,
                              min_boundary_gap=opts.min_switch_gap)
+        so_it = dict(solver_options)
+        if is_ipopt and "max_wall_time" not in given:
+            # the wall-time cap also bounds the NLP solve itself
+            so_it["max_wall_time"] = max(1.0, opts.max_time_s - (time.perf_counter() - t_start))
         sol_it = solve(user_problem, transcription=tcls, nodes=list(degrees), solver=solver,
                        mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts_it,
                        transforms=transforms, guess=current_guess, progress=progress, verify=False,
-                       **solver_options)
+                       **so_it)
         if free and sol_it.success:            # the optimised mesh points
             tb = np.r_[[sg.t_start for sg in sol_it.segments], sol_it.segments[-1].t_end]
             boundaries = -1.0 + 2.0 * (tb - sol_it.t0) / (sol_it.tf - sol_it.t0)

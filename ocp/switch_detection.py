@@ -228,7 +228,9 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
                     ja, jb = e0, s1
                     step = 1
                 else:
-                    add(0.5 * (T[e0] + T[s1]), "junction", name, i, (c0, c1), KK[e0], KK[s1])
+                    t_j = _junction_time(T, U[:, i], KK, e0, s1, c0, c1, runs[r], runs[r + 1],
+                                         lo[i], up[i])
+                    add(t_j, "junction", name, i, (c0, c1), KK[e0], KK[s1])
                     r += 1
                     continue
                 t_s = None
@@ -269,6 +271,36 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
             j = int(np.argmax(du.max(axis=1)))
             infos[k].jump_time = 0.5 * (ct[j] + ct[j + 1])
     return infos
+
+
+def _junction_time(T, u, KK, e0, s1, c0, c1, run0, run1, lo, up) -> float:
+    """Where the interior arc's control meets the bound, between the points ``e0`` and ``s1``.
+
+    The interior side's last (up to 3) values in the same interval are
+    extrapolated by a polynomial to the bound value; the crossing inside
+    ``(T[e0], T[s1])`` is the estimate (for a control that leaves the bound
+    with a kink this converges much faster than the midpoint), else the midpoint.
+    """
+    mid = 0.5 * (T[e0] + T[s1])
+    if c0 == 1:        # interior -> bound: interior points are run0, ending at e0
+        idx = [j for j in range(max(run0[1], e0 - 2), e0 + 1) if KK[j] == KK[e0]]
+        level = lo if c1 == 0 else up
+    else:              # bound -> interior: interior points are run1, starting at s1
+        idx = [j for j in range(s1, min(run1[2], s1 + 2) + 1) if KK[j] == KK[s1]]
+        level = lo if c0 == 0 else up
+    if len(idx) < 2:
+        return mid
+    tt, uu = T[idx], u[idx] - level
+    deg = min(len(idx) - 1, 2)
+    try:
+        roots = np.roots(np.polyfit(tt - mid, uu, deg)) + mid
+    except (np.linalg.LinAlgError, ValueError):
+        return mid
+    roots = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and T[e0] < r.real < T[s1]]
+    if not roots:
+        return mid
+    near = T[e0] if c0 == 1 else T[s1]         # the root closest to the interior side
+    return min(roots, key=lambda r: abs(r - near))
 
 
 def _seg_sigma(S, KK, k, i):

@@ -106,3 +106,25 @@ def test_regularized_problem_adds_a_small_control_cost():
     sol = ocp.solve(p, "lg", nodes=20, verify=False)
     assert sol.success and abs(sol.tf - 2.0) < 1e-2
     assert sol.objective > sol.tf                              # tf + 1e-3 * int u^2 dt
+
+
+@pytest.mark.parametrize("T", ["lg", "lgr"])
+def test_moon_lander_switch_found_exactly(T):
+    # one switch (free fall -> full thrust); analytic tf 1.39680808911
+    sol = ocp.solve("moon-lander", transcription=T, mesh_tolerance=1e-6, max_mesh_iterations=10, verify=False)
+    assert sol.stats["mesh_converged"]
+    assert abs(sol.tf - 1.39680808911) < 1e-7                 # measured 6e-9 (ph: 1.6e-6)
+    assert len(sol.mesh_history) <= 4                          # ph needs 11 mesh iterations (LG)
+
+
+@pytest.mark.parametrize("T", ["lg", "lgr"])
+def test_robot_arm_bang_bang_refines_to_1e6_with_fewer_nodes_than_ph(T):
+    # three bang-bang controls, minimum time: the smaller relative of the quadrotor
+    sw = ocp.solve("robot-arm", transcription=T, mesh_tolerance=1e-6, max_mesh_iterations=15, verify=False)
+    ph = ocp.solve("robot-arm", transcription=T, mesh_tolerance=1e-6, max_mesh_iterations=15, verify=False,
+                   mesh_options={"scheme": "ph"})
+    assert sw.stats["mesh_converged"] and max(sw.extras["mesh_errors"]) <= 1e-6
+    assert abs(sw.tf - 9.14091) < 1e-4
+    assert any(h["free_boundaries"] for h in sw.mesh_history)
+    assert sw.mesh_history[-1]["nodes"] < ph.mesh_history[-1]["nodes"]
+    assert len(sw.mesh_history) < len(ph.mesh_history)
