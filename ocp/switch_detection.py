@@ -228,8 +228,12 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
                     ja, jb = e0, s1
                     step = 1
                 else:
-                    t_j = _junction_time(T, U[:, i], KK, e0, s1, c0, c1, runs[r], runs[r + 1],
-                                         lo[i], up[i])
+                    t_j = None
+                    if S is not None:
+                        t_j = _junction_sigma(T, S[:, i], KK, e0, s1, c0, runs[r], runs[r + 1])
+                    if t_j is None:
+                        t_j = _junction_time(T, U[:, i], KK, e0, s1, c0, c1, runs[r], runs[r + 1],
+                                             lo[i], up[i])
                     add(t_j, "junction", name, i, (c0, c1), KK[e0], KK[s1])
                     r += 1
                     continue
@@ -271,6 +275,32 @@ def detect_switches(sol, bound_rtol: float = 1e-3, max_transition: int = 3,
             j = int(np.argmax(du.max(axis=1)))
             infos[k].jump_time = 0.5 * (ct[j] + ct[j + 1])
     return infos
+
+
+def _junction_sigma(T, sig, KK, e0, s1, c0, run0, run1) -> float | None:
+    """Junction from the switching function: on the bound side ``sigma_i != 0``, on the
+    interior arc ``sigma_i = 0`` (stationarity), so the junction is where the bound
+    side's ``sigma_i`` (a smooth function there) extrapolates to zero."""
+    if c0 == 1:        # interior -> bound: the bound side is run1, starting at s1
+        idx = [j for j in range(s1, min(run1[2], s1 + 2) + 1) if KK[j] == KK[s1]]
+        near = T[s1]
+    else:              # bound -> interior: the bound side is run0, ending at e0
+        idx = [j for j in range(max(run0[1], e0 - 2), e0 + 1) if KK[j] == KK[e0]]
+        near = T[e0]
+    if len(idx) < 2:
+        return None
+    tt, ss = T[idx], sig[idx]
+    if not (np.all(ss > 0) or np.all(ss < 0)):
+        return None
+    mid = 0.5 * (T[e0] + T[s1])
+    try:
+        roots = np.roots(np.polyfit(tt - mid, ss, min(len(idx) - 1, 2))) + mid
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    roots = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and T[e0] < r.real < T[s1]]
+    if not roots:
+        return None
+    return min(roots, key=lambda r: abs(r - near))
 
 
 def _junction_time(T, u, KK, e0, s1, c0, c1, run0, run1, lo, up) -> float:
