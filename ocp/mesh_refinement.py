@@ -418,6 +418,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     converged = False
     stop_reason = "max_mesh_iterations"
     current_guess = guess
+    last_ok = None                             # (solution, errors, iteration) of the last NLP solved
     free: list[int] = []                       # free mesh points (boundary ids) of the current mesh
     fixed: dict[int, dict[int, float]] = {}    # controls fixed on known bang arcs
     use_free = opts.scheme == "switch" and opts.free_switches
@@ -468,6 +469,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         if not sol_it.success:
             stop_reason = f"NLP status {sol_it.status}"
             break
+        last_ok = (sol_it, errors, it)
         if np.all(errors <= opts.tolerance):
             if fixed and not polish:
                 # the tolerance is met with controls fixed on the detected bang arcs: solve once more
@@ -509,11 +511,15 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         boundaries, degrees = new_b, new_d
 
     assert sol is not None
+    if not sol.success and last_ok is not None and last_ok[2] < len(history) - 1:
+        # the last NLP failed (e.g. stopped by the wall-time cap): return the last solved mesh
+        sol, errors, it_ok = last_ok
+        stop_reason += f"; returned the solution of mesh iteration {it_ok}"
     total = time.perf_counter() - t_start
     sol.extras["mesh_errors"] = np.asarray(errors, float)
     sol.extras["mesh_history"] = history
     sol.stats.update({
-        "mesh_max_error": float(history[-1]["max_error"]),
+        "mesh_max_error": float(np.max(errors)) if len(errors) else math.nan,
         "mesh_regularization": float(opts.regularization),
         "mesh_iterations": len(history), "mesh_converged": bool(converged),
         "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
@@ -523,11 +529,12 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     })
     if not converged:
         sol.message = (f"{sol.message}; mesh refinement NOT converged: max interval error "
-                       f"{history[-1]['max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
+                       f"{sol.stats['mesh_max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
         warnings.warn(
             f"mesh refinement of {user_problem.name!r} stopped after {len(history)} mesh iteration(s) "
-            f"({stop_reason}) with max interval error {history[-1]['max_error']:.3g} > mesh_tolerance "
-            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_degree or loosen the tolerance",
+            f"({stop_reason}) with max interval error {sol.stats['mesh_max_error']:.3g} > mesh_tolerance "
+            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_nodes / max_time_s / "
+            "max_degree or loosen the tolerance",
             OcpWarning, stacklevel=3,
         )
     if verify and sol.success:

@@ -128,3 +128,27 @@ def test_robot_arm_bang_bang_refines_to_1e6_with_fewer_nodes_than_ph(T):
     assert any(h["free_boundaries"] for h in sw.mesh_history)
     assert sw.mesh_history[-1]["nodes"] < ph.mesh_history[-1]["nodes"]
     assert len(sw.mesh_history) < len(ph.mesh_history)
+
+
+@pytest.mark.slow
+def test_quadrotor_condition_i_refines_to_1e6():
+    # the full problem of issue #7 (LG, IPOPT, default initial mesh 10 x 4), with the
+    # regularization 1e-2 that makes the control on the speed-bound arc unique (without it the
+    # NLP's controls chatter there and no mesh meets 1e-6); benchmarks/quadrotor_refinement.py
+    # has LG and LGR and the uniform single-interval comparison
+    sol = ocp.solve("quadrotor", transcription="lg", mesh_tolerance=1e-6, max_mesh_iterations=40,
+                    mesh_options={"regularization": 1e-2, "max_time_s": 900}, verify=False)
+    assert sol.success and sol.stats["mesh_converged"], sol.stats["mesh_stop_reason"]
+    assert max(sol.extras["mesh_errors"]) <= 1e-6
+    assert abs(sol.tf - 12.563) < 5e-3                         # the best optimum's neighbourhood
+    assert sol.stats["mesh_regularization"] == 1e-2
+
+
+def test_time_cap_returns_the_last_solved_mesh_and_names_the_error_reached():
+    # a cap the first NLP already exceeds: IPOPT stops at max_wall_time, the loop says so
+    with pytest.warns(ocp.OcpWarning, match="max interval error"):
+        sol = ocp.solve("robot-arm", transcription="lg", mesh_tolerance=1e-9, max_mesh_iterations=30,
+                        mesh_options={"max_time_s": 0.5}, verify=False)
+    assert not sol.stats["mesh_converged"]
+    assert "NOT converged" in sol.message and "1e-09" in sol.message
+    assert sol.stats["mesh_total_time_s"] < 30
