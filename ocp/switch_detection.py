@@ -410,41 +410,33 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
 
 def merge_update(nb: np.ndarray, nd: list[int], old_b: np.ndarray, old_d: Sequence[int],
                  errors: np.ndarray, actions: list[str], opts) -> tuple[np.ndarray, list[int]]:
-    """Lower the degree of kept intervals far below eps, and merge kept neighbours.
+    """Lower the degree of kept intervals far below eps, and merge kept neighbours (experimental).
 
-    An interval kept with ``e_k < merge_ratio * eps`` loses one point (down to
-    ``N_min``); two such neighbours of equal degree whose combined length is at
-    most the longer one x 2 merge into one interval of that degree.  (The new
-    mesh is checked by the next solve; an interval made too coarse fails and is
-    refined again, so this never prevents convergence, it only keeps the mesh small.)
+    An interval kept unchanged with ``e_k < merge_ratio * eps`` loses one point
+    (down to ``N_min``); two such neighbours in a row with ``e_k < 1e-2 *
+    merge_ratio * eps`` and the same degree merge into one interval of that
+    degree.  The next solve checks the result: an interval made too coarse fails
+    and is refined again (the "mesh size reduction" of Liu, Hager & Rao 2015).
     """
     eps, ratio = opts.tolerance, opts.merge_ratio
-    # map kept old intervals to their new index (kept intervals are unchanged in nb)
+    old_b = np.asarray(old_b, float)
+    kept = {(round(float(old_b[k]), 15), round(float(old_b[k + 1]), 15)): k
+            for k in range(len(old_d)) if actions[k] == "keep"}
     out_b = [float(nb[0])]
     out_d: list[int] = []
-    kept_small = []
-    j = 0
-    pos = 0
-    old_b = np.asarray(old_b, float)
-    # rebuild: walk the new intervals; mark those that are identical to a kept old interval
-    old_pairs = {(round(float(old_b[k]), 15), round(float(old_b[k + 1]), 15)): k
-                 for k in range(len(old_d)) if actions[k] == "keep"}
+    mergeable: list[bool] = []
     for i in range(len(nd)):
-        key = (round(float(nb[i]), 15), round(float(nb[i + 1]), 15))
-        k = old_pairs.get(key)
-        small = k is not None and errors[k] < ratio * eps
-        if small:
-            d = max(int(opts.min_degree), nd[i] - 1)
-            if out_d and kept_small and kept_small[-1] and out_d[-1] == d and \
-                    (nb[i + 1] - out_b[-2]) <= 2.0 * max(nb[i + 1] - nb[i], out_b[-1] - out_b[-2]) and \
-                    errors[k] < ratio * eps * 1e-2:
-                out_b[-1] = float(nb[i + 1])        # merge with the previous small interval
-                kept_small[-1] = False              # merge once per pass
-                continue
-            out_b.append(float(nb[i + 1])); out_d.append(d); kept_small.append(True)
-        else:
-            out_b.append(float(nb[i + 1])); out_d.append(int(nd[i])); kept_small.append(False)
-    del j, pos
+        k = kept.get((round(float(nb[i]), 15), round(float(nb[i + 1]), 15)))
+        if k is None or not errors[k] < ratio * eps:
+            out_b.append(float(nb[i + 1])); out_d.append(int(nd[i])); mergeable.append(False)
+            continue
+        d = max(int(opts.min_degree), int(nd[i]) - 1)
+        tiny = errors[k] < 1e-2 * ratio * eps
+        if tiny and mergeable and mergeable[-1] and out_d[-1] == d:
+            out_b[-1] = float(nb[i + 1])            # merge with the previous tiny interval
+            mergeable[-1] = False                   # at most two into one per update
+            continue
+        out_b.append(float(nb[i + 1])); out_d.append(d); mergeable.append(tiny)
     return np.asarray(out_b), out_d
 
 
