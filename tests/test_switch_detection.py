@@ -152,3 +152,9 @@ def test_time_cap_returns_the_last_solved_mesh_and_names_the_error_reached():
     assert not sol.stats["mesh_converged"]
     assert "NOT converged" in sol.message and "1e-09" in sol.message
     assert sol.stats["mesh_total_time_s"] < 30
+
+
+def test_merge_option_keeps_convergence():
+    sol = ocp.solve("moon-lander", transcription="lg", mesh_tolerance=1e-6, max_mesh_iterations=10,
+                    mesh_options={"merge": True}, verify=False)
+    assert sol.stats["mesh_converged"] and abs(sol.tf - 1.39680808911) < 1e-7
