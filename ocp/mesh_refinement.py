@@ -35,6 +35,18 @@ Two parts:
   the (inverted) user-problem solution, so it assumes the transforms keep the
   state/control names and the time axis.
 
+With the mesh option ``scheme="switch"`` (the default) the update first looks
+for control switches and junctions (:mod:`ocp.switch_detection`: control-bound
+structure and the switching function, after Agamawi, Hager & Rao 2020; Legendre
+coefficient decay, Liu, Hager & Rao 2018), splits failing intervals at the
+estimated switch times, makes mesh points at bang-bang switches decision
+variables with the control fixed on the arcs beside them, and confirms a
+converged mesh with one more solve with every control free; smooth intervals
+follow the ph rule.  ``scheme="ph"`` is the plain rule above.  The caps
+``max_mesh_iterations``, ``max_intervals``, ``max_nodes`` and ``max_time_s``
+bound the loop; ``regularization`` adds a small control cost for problems
+whose optimal control is not unique on an arc (docs/mesh-refinement.md).
+
 :func:`ocp.solve` delegates here when ``mesh_tolerance`` is given.
 """
 
