@@ -35,6 +35,18 @@ Two parts:
   the (inverted) user-problem solution, so it assumes the transforms keep the
   state/control names and the time axis.
 
+With the mesh option ``scheme="switch"`` (the default) the update first looks
+for control switches and junctions (:mod:`ocp.switch_detection`: control-bound
+structure and the switching function, after Agamawi, Hager & Rao 2020; Legendre
+coefficient decay, Liu, Hager & Rao 2018), splits failing intervals at the
+estimated switch times, makes mesh points at bang-bang switches decision
+variables with the control fixed on the arcs beside them, and confirms a
+converged mesh with one more solve with every control free; smooth intervals
+follow the ph rule.  ``scheme="ph"`` is the plain rule above.  The caps
+``max_mesh_iterations``, ``max_intervals``, ``max_nodes`` and ``max_time_s``
+bound the loop; ``regularization`` adds a small control cost for problems
+whose optimal control is not unique on an arc (docs/mesh-refinement.md).
+
 :func:`ocp.solve` delegates here when ``mesh_tolerance`` is given.
 """
 
@@ -98,6 +110,24 @@ class MeshOptions:
     warm_start: bool = True
     warm_start_multipliers: bool = True
     extra_points: int = 1
+    #: ``"switch"``: switch detection + ph (ocp/switch_detection.py); ``"ph"``: the ph rule only
+    scheme: str = "switch"
+    #: a control value within ``bound_rtol * (up - lo)`` of a bound counts as on the bound
+    bound_rtol: float = 1e-3
+    #: split points closer than this (in tau) to a boundary or each other are dropped/merged
+    min_switch_gap: float = 1e-7
+    #: Legendre decay rate below which an interval without a located switch is nonsmooth
+    decay_threshold: float = 0.5
+    #: lower degrees / merge intervals with error < merge_ratio * eps
+    merge: bool = False
+    merge_ratio: float = 1e-3
+    #: free mesh points at bang-bang switches, with the control fixed on the arcs beside them
+    free_switches: bool = True
+    #: caps: stop (with a warning) rather than exceed these
+    max_nodes: int = 5000
+    max_time_s: float = 3600.0
+    #: weight of eps_r * int sum(((u - mid) / (up - lo))^2) dt added to the cost (0: off)
+    regularization: float = 0.0
 
     def check(self) -> None:
         if not (isinstance(self.tolerance, (int, float)) and math.isfinite(self.tolerance) and self.tolerance > 0):
@@ -107,6 +137,19 @@ class MeshOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise MethodOptionError(f"mesh option {name} must be a whole number >= {lo}, got {v!r}")
+        if self.scheme not in ("switch", "ph"):
+            raise MethodOptionError(f"mesh option scheme must be 'switch' or 'ph', got {self.scheme!r}")
+        for name in ("bound_rtol", "min_switch_gap", "merge_ratio", "max_time_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0):
+                raise MethodOptionError(f"mesh option {name} must be a positive number, got {v!r}")
+        if isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, (int, np.integer)) \
+                or self.max_nodes < 1:
+            raise MethodOptionError(f"mesh option max_nodes must be a whole number >= 1, got {self.max_nodes!r}")
+        if not isinstance(self.regularization, (int, float)) or isinstance(self.regularization, bool) \
+                or not (self.regularization >= 0):
+            raise MethodOptionError(
+                f"mesh option regularization must be a number >= 0, got {self.regularization!r}")
         if self.max_degree < self.min_degree:
             raise MethodOptionError(
                 f"mesh option max_degree ({self.max_degree}) must be >= min_degree ({self.min_degree})")
@@ -241,6 +284,49 @@ def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray
     return np.asarray(nb), nd
 
 
+def _switch_step(sol, boundaries, degrees, errors, opts, free_set=frozenset()):
+    """The switch-aware update (ocp/switch_detection.py) and what it found, for the history."""
+    from .switch_detection import detect_switches, switch_update
+
+    infos = detect_switches(sol, bound_rtol=opts.bound_rtol)
+    new_b, new_d, actions = switch_update(boundaries, degrees, errors, infos, float(sol.t0),
+                                          float(sol.tf), opts, ph_update, free_set)
+    found = sorted(float(t) for info in infos for t in info.switches)
+    return new_b, new_d, actions, found, infos
+
+
+def regularized_problem(problem, weight: float):
+    """``problem`` with ``weight * sum_i ((u_i - mid_i) / (up_i - lo_i))^2`` added to its running cost.
+
+    Only controls with finite bounds are regularized.  This selects, among
+    equally good controls on a singular or state-constrained arc (where the
+    unregularized NLP returns chattering controls that no mesh resolves), the
+    one closest to the middle of the bounds; on bang-bang arcs the bound stays
+    active.  It changes the optimum by O(weight) (measured in
+    docs/mesh-refinement.md); the idea is the singular-arc regularization of
+    Pager & Rao (2022).
+    """
+    import copy
+
+    reg = copy.copy(problem)
+    base = problem.running_cost
+    lows = [getattr(c, "lower", None) for c in problem.controls]
+    ups = [getattr(c, "upper", None) for c in problem.controls]
+    terms = [(i, 0.5 * (lo + up), up - lo) for i, (lo, up) in enumerate(zip(lows, ups))
+             if lo is not None and up is not None and math.isfinite(lo) and math.isfinite(up) and up > lo]
+
+    def running_cost(x, u, t, p):
+        L = base(x, u, t, p)
+        add = 0
+        for i, mid, span in terms:
+            add = add + ((u[i] - mid) / span) ** 2
+        return (0 if L is None else L) + float(weight) * add
+
+    reg.running_cost = running_cost
+    reg._ocp_regularization = float(weight)
+    return reg
+
+
 def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], boundaries: np.ndarray) -> np.ndarray:
     """The normalised times tau of all points of a mesh (as Transcription.layout orders them)."""
     tr = transcription_cls(nodes=list(degrees), mesh=list(np.diff(boundaries)), **options)
@@ -297,11 +383,12 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     except TypeError as exc:
         raise MethodOptionError(
             f"unknown mesh option ({exc}); the mesh options are: "
-            "max_iterations, min_degree, max_degree, max_intervals, warm_start, warm_start_multipliers, "
-            "extra_points") from None
+            + ", ".join(f for f in MeshOptions.__dataclass_fields__ if f != "tolerance")) from None
     opts.check()
 
     user_problem = resolve_problem(problem)
+    if opts.regularization > 0:
+        user_problem = regularized_problem(user_problem, opts.regularization)
     dm = getattr(user_problem, "default_method", None)
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
@@ -350,12 +437,29 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     converged = False
     stop_reason = "max_mesh_iterations"
     current_guess = guess
+    last_ok = None                             # (solution, errors, iteration) of the last NLP solved
+    free: list[int] = []                       # free mesh points (boundary ids) of the current mesh
+    fixed: dict[int, dict[int, float]] = {}    # controls fixed on known bang arcs
+    use_free = opts.scheme == "switch" and opts.free_switches
+    polish = False                             # this solve re-checks a converged free/fixed mesh
     for it in range(opts.max_iterations):
         t_it = time.perf_counter()
+        t_opts_it = dict(t_opts)
+        if free or fixed:
+            t_opts_it.update(free_boundaries=list(free), fixed_controls=fixed,
+                             min_boundary_gap=opts.min_switch_gap)
+        so_it = dict(solver_options)
+        if is_ipopt and "max_wall_time" not in given:
+            # the wall-time cap also bounds the NLP solve itself
+            so_it["max_wall_time"] = max(1.0, opts.max_time_s - (time.perf_counter() - t_start))
         sol_it = solve(user_problem, transcription=tcls, nodes=list(degrees), solver=solver,
-                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts,
+                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts_it,
                        transforms=transforms, guess=current_guess, progress=progress, verify=False,
-                       **solver_options)
+                       **so_it)
+        if free and sol_it.success:            # the optimised mesh points
+            tb = np.r_[[sg.t_start for sg in sol_it.segments], sol_it.segments[-1].t_end]
+            boundaries = -1.0 + 2.0 * (tb - sol_it.t0) / (sol_it.tf - sol_it.t0)
+            boundaries[0], boundaries[-1] = -1.0, 1.0
         errors = interval_errors(sol_it, extra_points=opts.extra_points) if sol_it.success else \
             np.full(len(degrees), math.nan)
         wall = time.perf_counter() - t_it
@@ -372,6 +476,9 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             "wall_time_s": float(wall), "status": sol_it.status,
             "objective": float(sol_it.objective), "final_time": float(sol_it.tf),
             "warm_start": bool(it > 0 and opts.warm_start), "tolerance": float(opts.tolerance),
+            "free_boundaries": list(free), "fixed_controls": {str(k): {str(i): v for i, v in d.items()}
+                                                              for k, d in fixed.items()},
+            "polish": bool(polish),
         })
         h = history[-1]
         _log.info("mesh iteration %d: %d intervals, %d nodes, max error %.3e, tf %.8g, %d NLP iterations, "
@@ -381,14 +488,42 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         if not sol_it.success:
             stop_reason = f"NLP status {sol_it.status}"
             break
+        last_ok = (sol_it, errors, it)
         if np.all(errors <= opts.tolerance):
+            if fixed and not polish:
+                # the tolerance is met with controls fixed on the detected bang arcs: solve once more
+                # on the same (optimised) mesh with every control free to confirm the structure
+                polish, free, fixed = True, [], {}
+                if opts.warm_start:
+                    current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, degrees, boundaries))
+                continue
             converged, stop_reason = True, "tolerance met"
             break
+        if polish:            # the check with free controls failed: go on without fixed structure
+            use_free = False
+        polish = False
         if it == opts.max_iterations - 1:
             break
-        new_b, new_d = ph_update(boundaries, degrees, errors, opts)
+        if time.perf_counter() - t_start > opts.max_time_s:
+            stop_reason = f"max_time_s ({opts.max_time_s:g} s) exceeded"
+            break
+        if opts.scheme == "switch":
+            new_b, new_d, actions, found, infos = _switch_step(sol_it, boundaries, degrees, errors, opts,
+                                                               set(free))
+            h["actions"], h["switch_times"] = actions, found
+            if use_free:
+                from .switch_detection import plan_free_switches
+
+                free, fixed = plan_free_switches(new_b, infos, sol_it, opts)
+            else:
+                free, fixed = [], {}
+        else:
+            new_b, new_d = ph_update(boundaries, degrees, errors, opts)
         if len(new_d) > opts.max_intervals:
             stop_reason = f"max_intervals ({opts.max_intervals}) would be exceeded"
+            break
+        if sum(new_d) > opts.max_nodes:
+            stop_reason = f"max_nodes ({opts.max_nodes}) would be exceeded"
             break
         if opts.warm_start:
             current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, new_d, new_b))
@@ -400,10 +535,16 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         boundaries, degrees = new_b, new_d
 
     assert sol is not None
+    if not sol.success and last_ok is not None and last_ok[2] < len(history) - 1:
+        # the last NLP failed (e.g. stopped by the wall-time cap): return the last solved mesh
+        sol, errors, it_ok = last_ok
+        stop_reason += f"; returned the solution of mesh iteration {it_ok}"
     total = time.perf_counter() - t_start
     sol.extras["mesh_errors"] = np.asarray(errors, float)
     sol.extras["mesh_history"] = history
     sol.stats.update({
+        "mesh_max_error": float(np.max(errors)) if len(errors) else math.nan,
+        "mesh_regularization": float(opts.regularization),
         "mesh_iterations": len(history), "mesh_converged": bool(converged),
         "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
         "mesh_total_iterations": int(sum(h["nlp_iterations"] for h in history)),
@@ -411,10 +552,13 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         "mesh_options": str(opts.__dict__),
     })
     if not converged:
+        sol.message = (f"{sol.message}; mesh refinement NOT converged: max interval error "
+                       f"{sol.stats['mesh_max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
         warnings.warn(
             f"mesh refinement of {user_problem.name!r} stopped after {len(history)} mesh iteration(s) "
-            f"({stop_reason}) with max interval error {history[-1]['max_error']:.3g} > mesh_tolerance "
-            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_degree or loosen the tolerance",
+            f"({stop_reason}) with max interval error {sol.stats['mesh_max_error']:.3g} > mesh_tolerance "
+            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_nodes / max_time_s / "
+            "max_degree or loosen the tolerance",
             OcpWarning, stacklevel=3,
         )
     if verify and sol.success:

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 
-def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: float, tf: float) -> dict[str, Any] | None:
+def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: float, tf: float,
+                    layout=None, quadrature: np.ndarray | None = None) -> dict[str, Any] | None:
     """Mesh-independent multiplier data of a solved transcribed problem.
 
     Parameters
@@ -41,19 +42,23 @@ def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: floa
         Physical multipliers (:meth:`ocp.nlp.NLP.unscale_multipliers`).
     t0, tf : float
         The solution's initial and final time.
+    layout, quadrature : optional
+        The layout and quadrature weights of the solved mesh when they differ from
+        ``tp``'s (free mesh points: the optimised boundaries).
 
     Returns
     -------
     dict or None
         ``None`` when the transcription has no covector mapping.
     """
-    lay, model = tp.layout, tp.model
+    lay = tp.layout if layout is None else layout
+    model = tp.model
     if lam_g_phys is None or lam_x_phys is None or lay.defect_rows.size == 0 and model.nx:
         return None
     costates = tp.transcription.costates(lay, lam_g_phys[lay.defect_rows], None)
     if costates is None or not np.all(np.isfinite(costates)):
         return None
-    dt_w = (tf - t0) * 0.5 * np.asarray(tp.quadrature, float)
+    dt_w = (tf - t0) * 0.5 * np.asarray(tp.quadrature if quadrature is None else quadrature, float)
     safe = np.where(dt_w > 0, dt_w, np.inf)
     tau_c = lay.tau[lay.colloc]
     lam_x = np.asarray(lam_x_phys, float)
@@ -122,14 +127,11 @@ def initial_multipliers(tp, data: dict[str, Any]) -> tuple[np.ndarray, np.ndarra
     lam_g = np.zeros(nlp.m)
     lam_x = np.zeros(nlp.n)
     tau, tau_c = np.asarray(lay.tau, float), np.asarray(lay.tau[lay.colloc], float)
-    # the new mesh's quadrature weights in units of the old final time: the densities were
-    # divided by dt of the old solution, and the time span only changes by the NLP's tf update
-    span = None
+    # densities times the new mesh's physical quadrature weights, at the start point's time span
     x0_phys = nlp.unscale_x(nlp.x0)
     t0 = float(x0_phys[lay.t0_index]) if lay.t0_index is not None else float(model.t0.fixed)
     tf = float(x0_phys[lay.tf_index]) if lay.tf_index is not None else float(model.tf.fixed)
-    span = (tf - t0) * 0.5
-    dt_w = span * np.asarray(tp.quadrature, float)
+    dt_w = (tf - t0) * 0.5 * np.asarray(tp.quadrature, float)
 
     lam_new = _interp_rows(tau, data["tau"], data["costates"])
     nu = defect_multipliers(lay, lam_new)
