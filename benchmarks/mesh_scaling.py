@@ -13,6 +13,7 @@ the problem's default guess), and prints the ratio of total NLP iterations.
 
     PYTHONPATH=$PWD python benchmarks/mesh_scaling.py [--sizes 100,200,500,1000,2000]
         [--degree 5] [--pivot-order 6] [--pivtol 1e-8] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
+        [--scheme ph|switch]
 
 Wall times on a shared machine include waiting for a core; the CPU times
 (``time.process_time``) are the ones to fit.
@@ -104,7 +105,7 @@ def scaling(sizes, degree, pivot_order, pivtol=None):
     return rows
 
 
-def warm_vs_cold(tol: float, max_iter: int):
+def warm_vs_cold(tol: float, max_iter: int, scheme: str = "ph"):
     import ocp
     from problems.brachistochrone import Brachistochrone
     from problems.double_integrator import DoubleIntegrator
@@ -122,7 +123,7 @@ def warm_vs_cold(tol: float, max_iter: int):
         for mode, mopts in modes.items():
             t = time.perf_counter()
             sol = ocp.solve(cls(), "lg", mesh_tolerance=eps, max_mesh_iterations=iters,
-                            mesh_options=mopts, verify=False, **mesh)
+                            mesh_options={**mopts, "scheme": scheme}, verify=False, **mesh)
             wall = time.perf_counter() - t
             out[mode] = sol
             print(f"  {name} to {eps:g}, {mode}: objective {sol.objective:.10g}  mesh iterations "
@@ -155,6 +156,7 @@ def main(argv=None):
     ap.add_argument("--max-mesh-iter", type=int, default=3, help="quadrotor mesh iterations")
     ap.add_argument("--skip-scaling", action="store_true")
     ap.add_argument("--skip-warm", action="store_true")
+    ap.add_argument("--scheme", default="ph", choices=["ph", "switch"], help="refinement scheme of the warm/cold runs")
     a = ap.parse_args(argv)
     if a.child is not None:
         print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol)))
@@ -165,7 +167,7 @@ def main(argv=None):
         scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol)
     if not a.skip_warm:
         print("\nph refinement: warm vs cold starts (same run)")
-        warm_vs_cold(a.mesh_tol, a.max_mesh_iter)
+        warm_vs_cold(a.mesh_tol, a.max_mesh_iter, a.scheme)
 
 
 if __name__ == "__main__":

@@ -74,8 +74,9 @@ def test_multiplier_warm_starts_cut_the_refinement_iterations():
     from problems.double_integrator import DoubleIntegrator
 
     total = {}
-    for mode, mopts in {"dual": {"warm_start_multipliers": True},
-                        "primal": {"warm_start_multipliers": False}}.items():
+    # the ph scheme (13 mesh iterations here; the switch scheme needs only 3)
+    for mode, mopts in {"dual": {"warm_start_multipliers": True, "scheme": "ph"},
+                        "primal": {"warm_start_multipliers": False, "scheme": "ph"}}.items():
         sol = ocp.solve(DoubleIntegrator(), "lg", nodes=4, mesh=[0.27, 0.41, 0.32], mesh_tolerance=1e-6,
                         max_mesh_iterations=25, mesh_options=mopts, verify=False)
         assert sol.stats["mesh_converged"] and abs(sol.tf - 2.0) < 1e-6
