@@ -124,3 +124,36 @@ def test_feasible_point_is_never_reported_infeasible(monkeypatch):
     monkeypatch.setattr(qpmod.OsqpSubproblem, "solve", solve)
     r = Sqp(newton_step=False, max_iter=30).solve(nlp)
     assert r.status != "infeasible", r.message
+
+
+def test_sqp_wall_time_limit_is_checked_inside_an_iteration():
+    """free-flying-robot's first QP alone takes OSQP ~35 s (100000 ADMM iterations): with
+    max_wall_time=3 the limit must be noticed inside the first iteration (OSQP's time_limit,
+    checks in the active-set rounds and the line search), not after it."""
+    import time
+
+    import ocp
+
+    t0 = time.perf_counter()
+    sol = ocp.solve("free-flying-robot", solver="sqp", max_wall_time=3, verify=False)
+    wall = time.perf_counter() - t0
+    assert sol.status == "max_time"
+    assert sol.stats["iterations"] <= 1
+    assert np.isfinite(sol.objective)                  # the last iterate is returned
+    assert wall < 3 + 30        # loose: transcription and set-up are outside the limit
+
+
+def test_osqp_subproblem_deadline_raises():
+    import time
+
+    from solvers.sqp.qp import DeadlineReached, OsqpSubproblem, Pattern
+
+    n = 3
+    P = Pattern(np.arange(n), np.arange(n), (n, n))
+    A = Pattern(np.arange(n), np.arange(n), (n, n))
+    s = OsqpSubproblem(P, A, {"verbose": False})
+    s.update(Px=np.ones(n), Ax=np.ones(n), q=np.ones(n), l=-np.ones(n), u=np.ones(n))
+    assert s.solve().status == "solved"
+    s.deadline = time.perf_counter() - 1.0
+    with pytest.raises(DeadlineReached):
+        s.solve()

@@ -39,7 +39,7 @@ from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
 from . import qp as _qp
-from .qp import (INF, InertiaControl, OsqpSubproblem, Pattern, QPSolution, active_set_step,
+from .qp import (INF, DeadlineReached, InertiaControl, check_deadline, OsqpSubproblem, Pattern, QPSolution, active_set_step,
                  initial_active_set, is_positive_definite, refine)
 
 
@@ -206,6 +206,10 @@ class Sqp(Backend):
                     "adaptive_rho": True, "polish_refine_iter": 10, "eps_prim_inf": 1e-7,
                     "eps_dual_inf": 1e-7}
         qp = OsqpSubproblem(P_pat, A_pat, settings)
+        qp.deadline = deadline
+
+        def ass(*a, **k):
+            return active_set_step(*a, deadline=deadline, **k)
         elastic: OsqpSubproblem | None = None
 
         def A_values(Jm):
@@ -257,378 +261,388 @@ class Sqp(Backend):
                    f"{'alpha':>8} {'delta':>8} {'lm':>8} {'qp_it':>6} {'rho':>8}")
         if progress is not None:
             progress(0, f * nlp.f_scale, prim, {"kkt": err})
-        for it in range(1, int(o["max_iter"]) + 1):
-            self._k = it - 1
-            if err <= tol:
-                it -= 1
-                status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
-                break
-            if deadline is not None and time.perf_counter() > deadline:
-                it -= 1
-                status, native, message = "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
-                break
-            # ---- Hessian ----------------------------------------------------------------
-            if Hbfgs is None:
-                H = ev.hessian(x, lam_g)
-                if not np.all(np.isfinite(H.data)):
-                    status, native = "numerical_error", "nan_hessian"
-                    message = "the Hessian of the Lagrangian is NaN/inf at the current iterate"
+        try:
+            for it in range(1, int(o["max_iter"]) + 1):
+                self._k = it - 1
+                if err <= tol:
                     it -= 1
+                    status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
                     break
-                Hx = np.zeros(P_pat.nnz)
-                hv = _csc_values_in_order(H, hr, hc)
-                Hx = P_pat.scatter(h_pos, hv[h_up])
-                Hfull = H
-            else:
-                Hfull = sp.csc_matrix(Hbfgs)
-                iu = np.triu_indices(n)
-                Hx = P_pat.scatter(P_pat.positions(iu[0], iu[1]), Hbfgs[iu])
-            hscale = max(1.0, float(np.abs(Hfull.data).max(initial=0.0)))
-
-            # ---- QP data ------------------------------------------------------------------
-            l_qp = np.concatenate([lbg - g, lbx - x])
-            u_qp = np.concatenate([ubg - g, ubx - x])
-            l_qp[:m][~np.isfinite(lbg)] = -INF
-            u_qp[:m][~np.isfinite(ubg)] = INF
-            l_qp[m:][~np.isfinite(lbx)] = -INF
-            u_qp[m:][~np.isfinite(ubx)] = INF
-            Ax = A_values(J)
-            Aop = A_pat.matrix.copy()
-            Aop.data = Ax
-            # ---- exact step on the previous active set (no QP solve when it is the QP's) ---
-            # the KKT system of the active set with the exact Hessian (+ the smallest inertia-
-            # correcting delta I): when the previous QP's active set still gives a primal and
-            # dual feasible point of this QP, that is a local QP solution and OSQP is skipped
-            exact = None
-            newton = False
-            qp_iter = 0
-            if Hbfgs is None and o["newton_step"]:
-                # first iteration: from the equality rows and the bounds the multipliers mark
-                start0 = act_prev if act_prev is not None else initial_active_set(l_qp, u_qp, np.concatenate([lam_g, lam_x]))
-                exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start0, m, ictl, shift=lm,
-                                        max_rounds=8)
-            delta_big = 0.11 * hscale
-            if exact is not None and exact[3] > delta_big:
-                # far from a local minimiser (strongly indefinite reduced Hessian): a large
-                # delta I makes the step a short gradient-like one; the convexified QP below
-                # (augmented-Lagrangian term on the active rows) makes more progress (cart-pole)
-                exact = None
-            if exact is not None:
-                sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
-                newton = True
-                rho_used = 0.0
-                q = grad
-            else:
-                q = grad.copy()
-                Px = Hx.copy()
-                Preg = Hfull
-                delta = 0.0
-                rho_used = 0.0
-                eps_pd = 1e-10 * hscale
-                if Hbfgs is None and not is_positive_definite(Hfull + eps_pd * sp.identity(n, format="csc")):
-                    added = False
-                    if use_al:
-                        # equality rows, and the rows/bounds active in the previous QP that the
-                        # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
-                        # so the QP solution is the Newton step; for a bound the iterate sits on
-                        # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
-                        yg, yx = y_prev[:m], y_prev[m:]
-                        on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
-                        on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
-                        act_lo_g = (yg < 0) & on_lo_g
-                        act_up_g = (yg > 0) & on_up_g
-                        act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
-                        act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
-                        wg = (eq_g | act_lo_g | act_up_g).astype(float)
-                        wx = (fixed_x | act_lo_x | act_up_x).astype(float)
-                        tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
-                        tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
-                        tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
-                        tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
-                        JW = sp.diags(np.sqrt(wg)) @ J
-                        B = (JW.T @ JW).tocsc() + sp.diags(wx)
-                        rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
-                        tiny = 1e-9 * hscale * sp.identity(n, format="csc")
-                        for _ in range(4):
-                            M = Hfull + rho * B + tiny
-                            if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
-                                added = True
-                                break
-                            rho *= 10.0
-                        if not added:
-                            # negative curvature inside the null space: keep a moderate AL term
-                            # (it removes the curvature across the constraints) and add delta I
-                            rho = 10.0 * hscale
-                        rho_al = rho_used = rho
-                        base = Hfull + rho * B + tiny
-                        Mu = sp.triu(rho * B + tiny).tocoo()
-                        Px = Hx + P_pat.scatter(P_pat.positions(Mu.row, Mu.col), Mu.data)
-                        q = grad - rho * (J.T @ (wg * tgt_g) + wx * tgt_x)
-                        Preg = base
-                    else:
-                        base = Hfull
-                    if not added:
-                        delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
-                        while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
-                            delta *= 8.0
-                            if delta > 1e20:
-                                break
-                        delta_last = delta
-                        Px = Px.copy()
-                        Px[diag_pos] += delta
-                        Preg = base + delta * sp.identity(n, format="csc")
-                else:
-                    delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
-
-                def al_true_y(dd, yy, sh=None):
-                    """Multipliers of the QP without the augmented-Lagrangian term."""
-                    if rho_used == 0.0:
-                        return yy
-                    yy = yy.copy()
-                    rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
-                    yy[:m] += rho_used * wg * rg
-                    yy[m:] += rho_used * wx * (dd - tgt_x)
-                    return yy
-
-                if lm > 0:
-                    # Levenberg-Marquardt term, grown after short steps (see the line search)
-                    Px = Px.copy()
-                    Px[diag_pos] += lm
-                    Preg = Preg + lm * sp.identity(n, format="csc")
-
-                # ---- QP -----------------------------------------------------------------------
-                # adaptive QP tolerance: with the exact refinement OSQP only has to find the
-                # active set, so start loose (tied to the KKT error) and tighten only when the
-                # refinement fails
-                eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
-                qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-                x_ws, y_ws = d_prev, y_prev
-                qp_iter = 0
-                while True:
-                    qp.set_tolerance(eps_qp)
-                    sol = qp.solve(x0=x_ws, y0=y_ws)
-                    qp_iter += sol.iterations
-                    if sol.status in ("solved", "inaccurate") and o["refine"]:
-                        d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
-                        if ok:
-                            sol.d, sol.y, sol.refined = d_r, y_r, True
-                    if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+                if deadline is not None and time.perf_counter() > deadline:
+                    it -= 1
+                    status, native, message = "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
+                    break
+                # ---- Hessian ----------------------------------------------------------------
+                if Hbfgs is None:
+                    H = ev.hessian(x, lam_g)
+                    if not np.all(np.isfinite(H.data)):
+                        status, native = "numerical_error", "nan_hessian"
+                        message = "the Hessian of the Lagrangian is NaN/inf at the current iterate"
+                        it -= 1
                         break
-                    eps_qp = max(1e-10, eps_qp * 1e-3)
-                    x_ws, y_ws = sol.d, sol.y
-                total_qp_iter += qp_iter
-                if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
-                    # OSQP (on the convexified QP) found the active set; on it, take the
-                    # exact-Hessian step with the least inertia-correcting delta -> Newton's
-                    # convergence despite the full-space convexification
-                    start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
-                    exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm,
-                                            max_rounds=25)
-                    if exact is not None and exact[3] > delta_big:
-                        exact = None
-                    if exact is None and int(o["print_level"]) > 1:
-                        print("     exact step rejected:", active_set_step.reason)
-                    floor = 1e-6 * hscale
-                    while exact is None and floor <= 0.11 * hscale:
-                        # the exact QP is too far from convex for the active-set iteration:
-                        # the least delta (from 1e-6 |H| up, 10x) at which it converges
-                        exact = active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl,
-                                                shift=lm, max_rounds=6, delta_floor=floor)
+                    Hx = np.zeros(P_pat.nnz)
+                    hv = _csc_values_in_order(H, hr, hc)
+                    Hx = P_pat.scatter(h_pos, hv[h_up])
+                    Hfull = H
+                else:
+                    Hfull = sp.csc_matrix(Hbfgs)
+                    iu = np.triu_indices(n)
+                    Hx = P_pat.scatter(P_pat.positions(iu[0], iu[1]), Hbfgs[iu])
+                hscale = max(1.0, float(np.abs(Hfull.data).max(initial=0.0)))
+
+                # ---- QP data ------------------------------------------------------------------
+                l_qp = np.concatenate([lbg - g, lbx - x])
+                u_qp = np.concatenate([ubg - g, ubx - x])
+                l_qp[:m][~np.isfinite(lbg)] = -INF
+                u_qp[:m][~np.isfinite(ubg)] = INF
+                l_qp[m:][~np.isfinite(lbx)] = -INF
+                u_qp[m:][~np.isfinite(ubx)] = INF
+                Ax = A_values(J)
+                Aop = A_pat.matrix.copy()
+                Aop.data = Ax
+                # ---- exact step on the previous active set (no QP solve when it is the QP's) ---
+                # the KKT system of the active set with the exact Hessian (+ the smallest inertia-
+                # correcting delta I): when the previous QP's active set still gives a primal and
+                # dual feasible point of this QP, that is a local QP solution and OSQP is skipped
+                exact = None
+                newton = False
+                qp_iter = 0
+                if Hbfgs is None and o["newton_step"]:
+                    # first iteration: from the equality rows and the bounds the multipliers mark
+                    start0 = act_prev if act_prev is not None else initial_active_set(l_qp, u_qp, np.concatenate([lam_g, lam_x]))
+                    exact = ass(Hfull, grad, Aop, l_qp, u_qp, start0, m, ictl, shift=lm,
+                                            max_rounds=8)
+                delta_big = 0.11 * hscale
+                if exact is not None and exact[3] > delta_big:
+                    # far from a local minimiser (strongly indefinite reduced Hessian): a large
+                    # delta I makes the step a short gradient-like one; the convexified QP below
+                    # (augmented-Lagrangian term on the active rows) makes more progress (cart-pole)
+                    exact = None
+                if exact is not None:
+                    sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
+                    newton = True
+                    rho_used = 0.0
+                    q = grad
+                else:
+                    q = grad.copy()
+                    Px = Hx.copy()
+                    Preg = Hfull
+                    delta = 0.0
+                    rho_used = 0.0
+                    eps_pd = 1e-10 * hscale
+                    if Hbfgs is None and not is_positive_definite(Hfull + eps_pd * sp.identity(n, format="csc")):
+                        added = False
+                        if use_al:
+                            # equality rows, and the rows/bounds active in the previous QP that the
+                            # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
+                            # so the QP solution is the Newton step; for a bound the iterate sits on
+                            # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
+                            yg, yx = y_prev[:m], y_prev[m:]
+                            on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
+                            on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
+                            act_lo_g = (yg < 0) & on_lo_g
+                            act_up_g = (yg > 0) & on_up_g
+                            act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
+                            act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
+                            wg = (eq_g | act_lo_g | act_up_g).astype(float)
+                            wx = (fixed_x | act_lo_x | act_up_x).astype(float)
+                            tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
+                            tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
+                            tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
+                            tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+                            JW = sp.diags(np.sqrt(wg)) @ J
+                            B = (JW.T @ JW).tocsc() + sp.diags(wx)
+                            rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
+                            tiny = 1e-9 * hscale * sp.identity(n, format="csc")
+                            for _ in range(4):
+                                check_deadline(deadline)
+                                M = Hfull + rho * B + tiny
+                                if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
+                                    added = True
+                                    break
+                                rho *= 10.0
+                            if not added:
+                                # negative curvature inside the null space: keep a moderate AL term
+                                # (it removes the curvature across the constraints) and add delta I
+                                rho = 10.0 * hscale
+                            rho_al = rho_used = rho
+                            base = Hfull + rho * B + tiny
+                            Mu = sp.triu(rho * B + tiny).tocoo()
+                            Px = Hx + P_pat.scatter(P_pat.positions(Mu.row, Mu.col), Mu.data)
+                            q = grad - rho * (J.T @ (wg * tgt_g) + wx * tgt_x)
+                            Preg = base
+                        else:
+                            base = Hfull
+                        if not added:
+                            delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
+                            while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
+                                delta *= 8.0
+                                check_deadline(deadline)
+                                if delta > 1e20:
+                                    break
+                            delta_last = delta
+                            Px = Px.copy()
+                            Px[diag_pos] += delta
+                            Preg = base + delta * sp.identity(n, format="csc")
+                    else:
+                        delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
+
+                    def al_true_y(dd, yy, sh=None):
+                        """Multipliers of the QP without the augmented-Lagrangian term."""
+                        if rho_used == 0.0:
+                            return yy
+                        yy = yy.copy()
+                        rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
+                        yy[:m] += rho_used * wg * rg
+                        yy[m:] += rho_used * wx * (dd - tgt_x)
+                        return yy
+
+                    if lm > 0:
+                        # Levenberg-Marquardt term, grown after short steps (see the line search)
+                        Px = Px.copy()
+                        Px[diag_pos] += lm
+                        Preg = Preg + lm * sp.identity(n, format="csc")
+
+                    # ---- QP -----------------------------------------------------------------------
+                    # adaptive QP tolerance: with the exact refinement OSQP only has to find the
+                    # active set, so start loose (tied to the KKT error) and tighten only when the
+                    # refinement fails
+                    eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
+                    qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
+                    x_ws, y_ws = d_prev, y_prev
+                    qp_iter = 0
+                    while True:
+                        qp.set_tolerance(eps_qp)
+                        sol = qp.solve(x0=x_ws, y0=y_ws)
+                        qp_iter += sol.iterations
+                        if sol.status in ("solved", "inaccurate") and o["refine"]:
+                            d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+                            if ok:
+                                sol.d, sol.y, sol.refined = d_r, y_r, True
+                        if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+                            break
+                        eps_qp = max(1e-10, eps_qp * 1e-3)
+                        x_ws, y_ws = sol.d, sol.y
+                    total_qp_iter += qp_iter
+                    if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
+                        # OSQP (on the convexified QP) found the active set; on it, take the
+                        # exact-Hessian step with the least inertia-correcting delta -> Newton's
+                        # convergence despite the full-space convexification
+                        start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
+                        exact = ass(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm,
+                                                max_rounds=25)
                         if exact is not None and exact[3] > delta_big:
                             exact = None
-                        floor *= 10.0
-                    if exact is not None:
-                        sol.d, sol.y, sol.refined = exact[0], exact[1], True
-                        newton = True
-                    elif int(o["print_level"]) > 1:
-                        print("     exact step with delta floor rejected:", active_set_step.reason)
-            if newton:
-                act_prev = exact[2]
-                delta = exact[3]
-                Preg = Hfull + (delta + lm) * sp.identity(n, format="csc")
-            elif sol.refined:
-                act_prev = refine.last_active
-            use_elastic = False
-            if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
-                use_elastic = True
-            elif sol.status in ("unbounded", "nonconvex"):
-                status, native = "numerical_error", f"qp_{sol.status}"
-                message = f"the QP subproblem is {sol.status} (OSQP: {sol.osqp_status})"
-                break
-            if use_elastic:
-                if elastic is None:
-                    elastic = _Elastic(P_pat, A_pat, settings, m, n)
-                v1 = violation1(g)
-                nu_el = max(nu, 10.0)
-                best = None
-                for _ in range(4):
-                    esol, s1 = elastic.solve(Px, Ax, q, l_qp, u_qp, nu_el)
-                    total_qp_iter += esol.iterations
-                    qp_iter += esol.iterations
-                    if esol.status not in ("solved", "inaccurate"):
-                        break
-                    best = (esol, s1)
-                    if s1 <= 1e-9 * max(1.0, v1) or nu_el >= 1e8:
-                        break
-                    if v1 - s1 > 0.1 * v1:
-                        break
-                    nu_el *= 10.0
-                if best is None:
-                    status, native = "numerical_error", "qp_failed"
-                    message = f"the QP subproblem failed (OSQP: {sol.osqp_status}) and so did the elastic QP"
+                        if exact is None and int(o["print_level"]) > 1:
+                            print("     exact step rejected:", active_set_step.reason)
+                        floor = 1e-6 * hscale
+                        while exact is None and floor <= 0.11 * hscale:
+                            # the exact QP is too far from convex for the active-set iteration:
+                            # the least delta (from 1e-6 |H| up, 10x) at which it converges
+                            exact = ass(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl,
+                                                    shift=lm, max_rounds=6, delta_floor=floor)
+                            if exact is not None and exact[3] > delta_big:
+                                exact = None
+                            floor *= 10.0
+                        if exact is not None:
+                            sol.d, sol.y, sol.refined = exact[0], exact[1], True
+                            newton = True
+                        elif int(o["print_level"]) > 1:
+                            print("     exact step with delta floor rejected:", active_set_step.reason)
+                if newton:
+                    act_prev = exact[2]
+                    delta = exact[3]
+                    Preg = Hfull + (delta + lm) * sp.identity(n, format="csc")
+                elif sol.refined:
+                    act_prev = refine.last_active
+                use_elastic = False
+                if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
+                    use_elastic = True
+                elif sol.status in ("unbounded", "nonconvex"):
+                    status, native = "numerical_error", f"qp_{sol.status}"
+                    message = f"the QP subproblem is {sol.status} (OSQP: {sol.osqp_status})"
                     break
-                esol, s1 = best
-                # never at a feasible point: there d = 0 is feasible for the QP, so an
-                # "infeasible" QP verdict is OSQP's (inaccurate) detection, not the problem's
-                if v1 > tol and prim > max(tol, 1e-6) and v1 - s1 <= 1e-7 * max(1.0, v1):
-                    status, native = "infeasible", "infeasible_stationary"
-                    message = (f"locally infeasible: the linearised constraints cannot reduce the "
-                               f"violation ({v1:.3e}, l1) even with penalty {nu_el:.1e}")
-                    break
-                d, y = esol.d[:n], esol.y[:m + n].copy()
-                nu = max(nu, nu_el)
-                s_lin = s1
-            else:
-                d, y = (sol.d, sol.y) if newton else (sol.d, al_true_y(sol.d, sol.y))
-                s_lin = 0.0
-            d = np.clip(x + d, lbx, ubx) - x
-
-            # ---- merit / line search -------------------------------------------------------
-            v1 = violation1(g)
-            dHd = float(d @ (Preg @ d))
-            gd = float(grad @ d)
-            # penalty: at least the multipliers (exactness) and Nocedal-Wright (18.36);
-            # allowed to decrease (Powell's averaging) so that one early large multiplier
-            # does not keep the merit function stiff for the rest of the run
-            ymax = float(np.abs(y[:m]).max(initial=0.0))
-            nu_req = 1.01 * ymax + 1e-8
-            if v1 - s_lin > 1e-14:
-                nu_req = max(nu_req, (gd + 0.5 * max(dHd, 0.0)) / (0.9 * (v1 - s_lin)))
-            if use_elastic:
-                nu_req = max(nu_req, nu)
-            nu = nu_req if nu_req > nu else max(nu_req, 0.5 * (nu + nu_req))
-            phi0 = f + nu * v1
-            D = gd - nu * (v1 - s_lin)
-            if D > 0:
-                D = -max(1e-12, 0.5 * max(dHd, 0.0))
-            alpha = 1.0
-            if _qp._DEBUG:
-                ft1, gt1 = ev.fg(x + d)
-                print(f"     ls: nu={nu:.2e} v1={v1:.3e} lin={violation1(g + J @ d):.3e} v1(x+d)={violation1(gt1):.3e} "
-                      f"gd={gd:.2e} dHd={dHd:.2e} D={D:.2e} f={f:.6e} f(x+d)={ft1:.6e} |d|={np.abs(d).max():.2e}")
-            nan_hit = False
-            accepted = False
-            soc_used = False
-            x_new = f_new = g_new = None
-            while alpha >= 1e-12:
-                xt = x + alpha * d
-                ft, gt = ev.fg(xt)
-                if not (math.isfinite(ft) and np.all(np.isfinite(gt))):
-                    nan_hit = True
-                    alpha *= 0.5
-                    continue
-                phit = ft + nu * violation1(gt)
-                if phit <= phi0 + 1e-4 * alpha * D + 1e-14 * abs(phi0):
-                    accepted, x_new, f_new, g_new = True, xt, ft, gt
-                    break
-                if alpha == 1.0 and o["soc"] and not use_elastic and m > 0:
-                    # second-order correction: same QP, constraints shifted by g(x+d) - g - J d
-                    shift = gt - g - J @ d
-                    l2, u2 = l_qp.copy(), u_qp.copy()
-                    l2[:m] = np.where(l2[:m] > -INF, l2[:m] - shift, -INF)
-                    u2[:m] = np.where(u2[:m] < INF, u2[:m] - shift, INF)
-                    if newton:
-                        # the same KKT system (same active set and delta), shifted right-hand side
-                        ex2 = active_set_step(Hfull, grad, Aop, l2, u2, act_prev, m, ictl,
-                                              shift=lm, max_rounds=3, fixed_delta=delta)
-                        s2 = QPSolution(ex2[0], ex2[1], "solved", 0) if ex2 is not None else None
-                    else:
-                        qp.update(l=l2, u=u2)
-                        s2 = qp.solve(x0=d, y0=y)
-                        total_qp_iter += s2.iterations
-                        qp_iter += s2.iterations
-                    if s2 is not None and s2.status in ("solved", "inaccurate"):
-                        d2, y2 = s2.d, s2.y
-                        if o["refine"] and not newton:
-                            if Aop is None:
-                                Aop = A_pat.matrix.copy()
-                                Aop.data = Ax
-                            dr, yr, ok = refine(Preg, q, Aop, l2, u2, d2, y2)
-                            if ok:
-                                d2, y2 = dr, yr
-                        d2 = np.clip(x + d2, lbx, ubx) - x
-                        xs = x + d2
-                        fs_, gs_ = ev.fg(xs)
-                        if math.isfinite(fs_) and np.all(np.isfinite(gs_)):
-                            if fs_ + nu * violation1(gs_) <= phi0 + 1e-4 * D:
-                                accepted, x_new, f_new, g_new = True, xs, fs_, gs_
-                                # keep the multipliers of the main QP (those of the
-                                # shifted QP are a worse estimate)
-                                d, soc_used = d2, True
-                                break
-                alpha *= 0.5
-            if not accepted:
-                if err <= acc_tol:
-                    status, native = "acceptable", "line_search_stalled"
-                    message = f"no further progress; KKT error {err:.2e} <= acceptable_tol {acc_tol:g}"
-                elif nan_hit:
-                    status, native = "numerical_error", "nan_in_line_search"
-                    message = "the line search met NaN/inf in f or g at every trial point"
+                if use_elastic:
+                    if elastic is None:
+                        elastic = _Elastic(P_pat, A_pat, settings, m, n)
+                        elastic.qp.deadline = deadline
+                    v1 = violation1(g)
+                    nu_el = max(nu, 10.0)
+                    best = None
+                    for _ in range(4):
+                        esol, s1 = elastic.solve(Px, Ax, q, l_qp, u_qp, nu_el)
+                        total_qp_iter += esol.iterations
+                        qp_iter += esol.iterations
+                        if esol.status not in ("solved", "inaccurate"):
+                            break
+                        best = (esol, s1)
+                        if s1 <= 1e-9 * max(1.0, v1) or nu_el >= 1e8:
+                            break
+                        if v1 - s1 > 0.1 * v1:
+                            break
+                        nu_el *= 10.0
+                    if best is None:
+                        status, native = "numerical_error", "qp_failed"
+                        message = f"the QP subproblem failed (OSQP: {sol.osqp_status}) and so did the elastic QP"
+                        break
+                    esol, s1 = best
+                    # never at a feasible point: there d = 0 is feasible for the QP, so an
+                    # "infeasible" QP verdict is OSQP's (inaccurate) detection, not the problem's
+                    if v1 > tol and prim > max(tol, 1e-6) and v1 - s1 <= 1e-7 * max(1.0, v1):
+                        status, native = "infeasible", "infeasible_stationary"
+                        message = (f"locally infeasible: the linearised constraints cannot reduce the "
+                                   f"violation ({v1:.3e}, l1) even with penalty {nu_el:.1e}")
+                        break
+                    d, y = esol.d[:n], esol.y[:m + n].copy()
+                    nu = max(nu, nu_el)
+                    s_lin = s1
                 else:
-                    status, native = "numerical_error", "line_search_failed"
-                    message = f"the line search failed (KKT error {err:.2e})"
-                it -= 1
-                break
-            nan_streak = nan_streak + 1 if nan_hit else 0
-            step_alpha = 1.0 if soc_used else alpha
-            lm_used = lm
-            # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
-            # short step, shrink it after a full step the merit accepted without correction
-            if step_alpha < 0.5:
-                lm = min(max(1e-4 * hscale, 4.0 * lm), 1e8 * hscale)
-            elif step_alpha == 1.0:
-                lm = lm / 4.0 if lm > 1e-9 * hscale else 0.0
-            s_vec = x_new - x
-            x_old, grad_old, J_old = x, grad, J
-            x, f, g = x_new, f_new, g_new
-            self._last_x = x
-            # the QP multipliers are the estimate at the new point whatever the step length
-            # (damping them with alpha keeps stale multipliers in the Hessian after short steps)
-            lam_g, lam_x = y[:m].copy(), y[m:].copy()
-            d_prev, y_prev = d.copy(), y.copy()
-            grad, J = ev.derivatives(x)
-            if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(J.data))):
-                status, native = "numerical_error", "nan_derivative"
-                message = "a derivative (gradient or Jacobian) is NaN/inf at the accepted iterate"
-                break
-            if Hbfgs is not None:
-                Hbfgs = _damped_bfgs(Hbfgs, s_vec, (grad + J.T @ lam_g) - (grad_old + J_old.T @ lam_g))
-            err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
-            step = float(np.abs(s_vec).max(initial=0.0))
-            log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
-                       f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
-                       f"{' el' if use_elastic else ''}")
-            if int(o["print_level"]) > 0:
-                print(log[-1])
-            if progress is not None:
-                progress(it, f * nlp.f_scale, prim, {"step": step, "alpha": step_alpha, "qp_iterations": qp_iter,
-                                                      "kkt": err, "delta": delta})
-            if nan_streak >= int(o["nan_limit"]):
-                status, native = "numerical_error", "nan_streak"
-                message = (f"the line search met NaN/inf of f or g in {nan_streak} consecutive iterations; "
-                           "the iterates are pushed out of the functions' domain")
-                break
-            if err <= acc_tol:
-                acceptable_count += 1
+                    d, y = (sol.d, sol.y) if newton else (sol.d, al_true_y(sol.d, sol.y))
+                    s_lin = 0.0
+                d = np.clip(x + d, lbx, ubx) - x
+
+                # ---- merit / line search -------------------------------------------------------
+                v1 = violation1(g)
+                dHd = float(d @ (Preg @ d))
+                gd = float(grad @ d)
+                # penalty: at least the multipliers (exactness) and Nocedal-Wright (18.36);
+                # allowed to decrease (Powell's averaging) so that one early large multiplier
+                # does not keep the merit function stiff for the rest of the run
+                ymax = float(np.abs(y[:m]).max(initial=0.0))
+                nu_req = 1.01 * ymax + 1e-8
+                if v1 - s_lin > 1e-14:
+                    nu_req = max(nu_req, (gd + 0.5 * max(dHd, 0.0)) / (0.9 * (v1 - s_lin)))
+                if use_elastic:
+                    nu_req = max(nu_req, nu)
+                nu = nu_req if nu_req > nu else max(nu_req, 0.5 * (nu + nu_req))
+                phi0 = f + nu * v1
+                D = gd - nu * (v1 - s_lin)
+                if D > 0:
+                    D = -max(1e-12, 0.5 * max(dHd, 0.0))
+                alpha = 1.0
+                if _qp._DEBUG:
+                    ft1, gt1 = ev.fg(x + d)
+                    print(f"     ls: nu={nu:.2e} v1={v1:.3e} lin={violation1(g + J @ d):.3e} v1(x+d)={violation1(gt1):.3e} "
+                          f"gd={gd:.2e} dHd={dHd:.2e} D={D:.2e} f={f:.6e} f(x+d)={ft1:.6e} |d|={np.abs(d).max():.2e}")
+                nan_hit = False
+                accepted = False
+                soc_used = False
+                x_new = f_new = g_new = None
+                while alpha >= 1e-12:
+                    check_deadline(deadline)
+                    xt = x + alpha * d
+                    ft, gt = ev.fg(xt)
+                    if not (math.isfinite(ft) and np.all(np.isfinite(gt))):
+                        nan_hit = True
+                        alpha *= 0.5
+                        continue
+                    phit = ft + nu * violation1(gt)
+                    if phit <= phi0 + 1e-4 * alpha * D + 1e-14 * abs(phi0):
+                        accepted, x_new, f_new, g_new = True, xt, ft, gt
+                        break
+                    if alpha == 1.0 and o["soc"] and not use_elastic and m > 0:
+                        # second-order correction: same QP, constraints shifted by g(x+d) - g - J d
+                        shift = gt - g - J @ d
+                        l2, u2 = l_qp.copy(), u_qp.copy()
+                        l2[:m] = np.where(l2[:m] > -INF, l2[:m] - shift, -INF)
+                        u2[:m] = np.where(u2[:m] < INF, u2[:m] - shift, INF)
+                        if newton:
+                            # the same KKT system (same active set and delta), shifted right-hand side
+                            ex2 = ass(Hfull, grad, Aop, l2, u2, act_prev, m, ictl,
+                                                  shift=lm, max_rounds=3, fixed_delta=delta)
+                            s2 = QPSolution(ex2[0], ex2[1], "solved", 0) if ex2 is not None else None
+                        else:
+                            qp.update(l=l2, u=u2)
+                            s2 = qp.solve(x0=d, y0=y)
+                            total_qp_iter += s2.iterations
+                            qp_iter += s2.iterations
+                        if s2 is not None and s2.status in ("solved", "inaccurate"):
+                            d2, y2 = s2.d, s2.y
+                            if o["refine"] and not newton:
+                                if Aop is None:
+                                    Aop = A_pat.matrix.copy()
+                                    Aop.data = Ax
+                                dr, yr, ok = refine(Preg, q, Aop, l2, u2, d2, y2)
+                                if ok:
+                                    d2, y2 = dr, yr
+                            d2 = np.clip(x + d2, lbx, ubx) - x
+                            xs = x + d2
+                            fs_, gs_ = ev.fg(xs)
+                            if math.isfinite(fs_) and np.all(np.isfinite(gs_)):
+                                if fs_ + nu * violation1(gs_) <= phi0 + 1e-4 * D:
+                                    accepted, x_new, f_new, g_new = True, xs, fs_, gs_
+                                    # keep the multipliers of the main QP (those of the
+                                    # shifted QP are a worse estimate)
+                                    d, soc_used = d2, True
+                                    break
+                    alpha *= 0.5
+                if not accepted:
+                    if err <= acc_tol:
+                        status, native = "acceptable", "line_search_stalled"
+                        message = f"no further progress; KKT error {err:.2e} <= acceptable_tol {acc_tol:g}"
+                    elif nan_hit:
+                        status, native = "numerical_error", "nan_in_line_search"
+                        message = "the line search met NaN/inf in f or g at every trial point"
+                    else:
+                        status, native = "numerical_error", "line_search_failed"
+                        message = f"the line search failed (KKT error {err:.2e})"
+                    it -= 1
+                    break
+                nan_streak = nan_streak + 1 if nan_hit else 0
+                step_alpha = 1.0 if soc_used else alpha
+                lm_used = lm
+                # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
+                # short step, shrink it after a full step the merit accepted without correction
+                if step_alpha < 0.5:
+                    lm = min(max(1e-4 * hscale, 4.0 * lm), 1e8 * hscale)
+                elif step_alpha == 1.0:
+                    lm = lm / 4.0 if lm > 1e-9 * hscale else 0.0
+                s_vec = x_new - x
+                x_old, grad_old, J_old = x, grad, J
+                x, f, g = x_new, f_new, g_new
+                self._last_x = x
+                # the QP multipliers are the estimate at the new point whatever the step length
+                # (damping them with alpha keeps stale multipliers in the Hessian after short steps)
+                lam_g, lam_x = y[:m].copy(), y[m:].copy()
+                d_prev, y_prev = d.copy(), y.copy()
+                grad, J = ev.derivatives(x)
+                if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(J.data))):
+                    status, native = "numerical_error", "nan_derivative"
+                    message = "a derivative (gradient or Jacobian) is NaN/inf at the accepted iterate"
+                    break
+                if Hbfgs is not None:
+                    Hbfgs = _damped_bfgs(Hbfgs, s_vec, (grad + J.T @ lam_g) - (grad_old + J_old.T @ lam_g))
+                err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
+                step = float(np.abs(s_vec).max(initial=0.0))
+                log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
+                           f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
+                           f"{' el' if use_elastic else ''}")
+                if int(o["print_level"]) > 0:
+                    print(log[-1])
+                if progress is not None:
+                    progress(it, f * nlp.f_scale, prim, {"step": step, "alpha": step_alpha, "qp_iterations": qp_iter,
+                                                          "kkt": err, "delta": delta})
+                if nan_streak >= int(o["nan_limit"]):
+                    status, native = "numerical_error", "nan_streak"
+                    message = (f"the line search met NaN/inf of f or g in {nan_streak} consecutive iterations; "
+                               "the iterates are pushed out of the functions' domain")
+                    break
+                if err <= acc_tol:
+                    acceptable_count += 1
+                else:
+                    acceptable_count = 0
             else:
-                acceptable_count = 0
-        else:
-            if err <= tol:
-                status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
-            else:
-                status, native = "max_iterations", "max_iter"
-                message = f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
-                it = int(o["max_iter"])
+                if err <= tol:
+                    status, native, message = "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
+                else:
+                    status, native = "max_iterations", "max_iter"
+                    message = f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
+                    it = int(o["max_iter"])
+        except DeadlineReached:
+            # the limit passed inside an iteration: the last accepted iterate is returned
+            it -= 1
+            status, native = "max_time", "max_time"
+            message = f"wall-time limit {o['max_wall_time']} s (inside iteration {it + 1})"
         if status is None:
             status, native, message = "error", "unknown", "the SQP loop ended without a status"
         stats = {"kkt_error": float(err), "stationarity": float(stat), "primal_infeasibility": float(prim),

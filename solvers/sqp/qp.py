@@ -24,6 +24,7 @@ no indefinite factorisation needed, see its docstring).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,16 @@ import scipy.sparse as sp
 INF = 1e30
 # SQP_DEBUG=1 in the environment prints the active-set rounds and the line-search model
 _DEBUG = bool(__import__('os').environ.get('SQP_DEBUG'))
+
+
+class DeadlineReached(Exception):
+    """The solver's wall-time limit passed inside an inner loop (QP solve, active-set rounds,
+    line search); the SQP loop catches it and returns the last accepted iterate."""
+
+
+def check_deadline(deadline: float | None) -> None:
+    if deadline is not None and time.perf_counter() > deadline:
+        raise DeadlineReached
 
 
 def _keys(rows: np.ndarray, cols: np.ndarray, nrows: int) -> np.ndarray:
@@ -95,6 +106,7 @@ class OsqpSubproblem:
         self.solver.setup(P=_with_explicit(P0), q=np.zeros(self.n), A=_with_explicit(A0),
                           l=-INF * np.ones(self.mA), u=INF * np.ones(self.mA), **self.settings)
         self.eps = (self.settings.get("eps_abs", 1e-3), self.settings.get("eps_rel", 1e-3))
+        self.deadline: float | None = None    # perf_counter() time; OSQP's time_limit from it
 
     def set_tolerance(self, eps: float) -> None:
         if (eps, eps) != self.eps:
@@ -116,10 +128,19 @@ class OsqpSubproblem:
         self.solver.update(**kw)
 
     def solve(self, x0=None, y0=None) -> QPSolution:
+        if self.deadline is not None:
+            remaining = self.deadline - time.perf_counter()
+            if remaining <= 0:
+                raise DeadlineReached
+            # OSQP's own limit (seconds, 0 = none): a QP of 100000 ADMM iterations no longer
+            # overruns the SQP's max_wall_time
+            self.solver.update_settings(time_limit=float(remaining))
         if x0 is not None or y0 is not None:
             self.solver.warm_start(x=x0, y=y0)
         res = self.solver.solve(raise_error=False)
         name = str(res.info.status).lower()
+        if "time limit" in name:
+            raise DeadlineReached
         if name.startswith("solved inaccurate"):
             st = "inaccurate"
         elif name.startswith("solved"):
@@ -302,7 +323,7 @@ class InertiaControl:
 def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
                     act_side: np.ndarray, m: int, control: InertiaControl, shift: float = 0.0,
                     max_rounds: int = 12, tol: float = 1e-9, fixed_delta: float | None = None,
-                    delta_floor: float = 0.0):
+                    delta_floor: float = 0.0, deadline: float | None = None):
     """A KKT point of ``min 1/2 d'(H + (delta + shift) I)d + q'd, l <= A d <= u``, ``A = [J; I]``
     (``m`` rows of ``J``, then the ``n`` bound rows), at which the reduced Hessian on the active
     set is positive definite, by a primal-dual active-set iteration from ``act_side``
@@ -314,7 +335,8 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
     inertia ``(free variables, active rows, 0)`` (``delta = 0``, the exact Newton step, when the
     reduced Hessian is positive definite); ``delta_floor > 0`` starts the search there instead
     (a larger ``delta`` makes the QP closer to convex, which helps the active-set iteration
-    converge).  Returns ``(d, y, act_side, delta)`` or ``None``.
+    converge).  Returns ``(d, y, act_side, delta)`` or ``None``; raises
+    :class:`DeadlineReached` when ``deadline`` (a ``time.perf_counter()`` value) passes.
     """
     n = H.shape[0]
     Hc = sp.coo_matrix(H)
@@ -325,6 +347,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
     n_changed = len(act_side)
     prev_side = last_cand = last_new = None
     for rnd in range(max_rounds):
+        check_deadline(deadline)
         ab = act_side[m:]
         B = ab != 0
         F = ~B
@@ -376,6 +399,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
         else:
             deltas = control.trials()
         for delta in deltas:
+            check_deadline(deadline)
             # inertia test without an indefinite factorisation: the reduced Hessian of
             # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
             # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
