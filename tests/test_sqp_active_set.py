@@ -157,3 +157,17 @@ def test_osqp_subproblem_deadline_raises():
     s.deadline = time.perf_counter() - 1.0
     with pytest.raises(DeadlineReached):
         s.solve()
+
+
+def test_sqp_row_scaling_solves_orbit_raising():
+    """orbit-raising's terminal row v_t(tf) = sqrt(1/r(tf)) has g_scale 1e-6 (the guess satisfies
+    it exactly): without the gradient-based row scaling the l1 merit accepted only alpha = 1/64
+    (500 iterations, 4.1e-3 off); with it, 9 iterations measured."""
+    import ocp
+
+    sol = ocp.solve("orbit-raising", solver="sqp", max_wall_time=120, verify=False)
+    assert sol.status == "optimal", sol.stats.get("message")
+    assert abs(sol.objective - 1.5252777) <= 1e-6
+    assert sol.stats["iterations"] <= 30
+    off = ocp.solve("orbit-raising", solver="sqp", scale_max_gradient=0, max_iter=30, verify=False)
+    assert off.status != "optimal"                   # the failure the scaling removes

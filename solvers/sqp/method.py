@@ -59,16 +59,26 @@ class _Evaluator:
         self.j_cols = np.repeat(np.arange(js.size2()), np.diff(np.asarray(js.colind(), np.int64)))
         self.h_rows = np.asarray(hs.row(), np.int64)
         self.h_cols = np.repeat(np.arange(hs.size2()), np.diff(np.asarray(hs.colind(), np.int64)))
+        self.sg: np.ndarray | None = None      # row scaling of g (None: none)
 
-    def fg(self, x):
+    def fg_raw(self, x):
         with np.errstate(all="ignore"):
             return self.fun.f(x), self.fun.g(x)
 
+    def fg(self, x):
+        f, g = self.fg_raw(x)
+        return (f, g) if self.sg is None else (f, g * self.sg)
+
     def derivatives(self, x):
-        return self.fun.grad_f(x), self.fun.jac_g(x)
+        grad, J = self.fun.grad_f(x), self.fun.jac_g(x)
+        if self.sg is not None:
+            J = J.copy()
+            J.data = J.data * self.sg[J.indices]      # csc: indices are row numbers; pattern kept
+        return grad, J
 
     def hessian(self, x, lam):
-        return self.fun.hess_lag(x, lam, 1.0)
+        # hess(f + lam' (sg * g)) = hess(f + (sg * lam)' g)
+        return self.fun.hess_lag(x, lam if self.sg is None else lam * self.sg, 1.0)
 
 
 def _single_threaded_blas():
@@ -112,6 +122,12 @@ class Sqp(Backend):
         the KKT matrix has the right inertia and no Levenberg-Marquardt damping is in
         force (default True).
     max_wall_time : float or None
+        Wall-time limit in seconds, also checked inside an iteration (OSQP's ``time_limit``,
+        the active-set rounds, the line search).
+    scale_max_gradient : float
+        Gradient-based row scaling as IPOPT's: a constraint row whose Jacobian at the start
+        has max|entry| above this is scaled down to it (default 1000; IPOPT uses 100, which here changed
+        the path on other problems; 0 = off).
     expand : bool
         Use SX (expanded) functions (default True).
     nan_limit : int
@@ -126,7 +142,7 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
                        "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
-                       "print_level": 0}
+                       "scale_max_gradient": 1000.0, "print_level": 0}
 
     # ------------------------------------------------------------------------------------
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
@@ -140,8 +156,11 @@ class Sqp(Backend):
                                 "interrupted", getattr(self, "_k", 0), t_start, [])
 
     def _result(self, nlp, x, lam_g, lam_x, status, message, native, it, t_start, log, stats=None):
+        sg = getattr(getattr(self, "_ev", None), "sg", None)
+        if lam_g is not None and sg is not None:
+            lam_g = lam_g * sg               # multipliers of the NLP's (unscaled) rows
         try:
-            f, g = self._ev.fg(x)
+            f, g = self._ev.fg_raw(x)
         except Exception:  # noqa: BLE001
             f, g = math.nan, np.full(nlp.m, math.nan)
         return NLPResult(x=np.asarray(x, float), f=float(f), g=np.asarray(g, float), status=status,
@@ -173,6 +192,25 @@ class Sqp(Backend):
         if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(J.data))):
             return self._result(nlp, x, None, None, "numerical_error",
                                 "a derivative is NaN/inf at the initial point", "nan_at_start", 0, t_start, log)
+        # gradient-based row scaling (as IPOPT's gradient-based nlp scaling, threshold 1000
+        # instead of its 100): a row whose
+        # Jacobian at the start has max|entry| > scale_max_gradient is multiplied by
+        # scale_max_gradient / max|entry|.  Without it one badly scaled row dominates the l1
+        # merit (orbit-raising: the terminal row has g_scale 1e-6 because the guess satisfies
+        # it exactly, and a step of 3.5e-4 made its violation 3.8e-3 -> alpha = 1/64 forever).
+        gmax = float(o["scale_max_gradient"] or 0.0)
+        if gmax > 0 and m > 0:
+            Ja = abs(J).tocsr()
+            rmax = np.asarray(Ja.max(axis=1).todense()).ravel()
+            sg = np.where(rmax > gmax, gmax / np.maximum(rmax, 1e-300), 1.0)
+            sg = np.maximum(sg, 1e-8)
+            if np.any(sg < 1.0):
+                ev.sg = sg
+                lbg, ubg = lbg * sg, ubg * sg
+                g = g * sg
+                J = J.copy()
+                J.data = J.data * sg[J.indices]
+                lam_g = lam_g / sg
 
         # ---- fixed patterns -----------------------------------------------------------
         jr, jc = ev.j_rows, ev.j_cols
@@ -226,7 +264,8 @@ class Sqp(Backend):
             s_max = 100.0
             s_d = max(s_max, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(1, n + m)) / s_max
             stat = float(np.abs(r).max(initial=0.0)) / s_d
-            prim = nlp.violation(x, g)
+            prim = max(float(np.max(np.maximum(0.0, np.maximum(lbx - x, x - ubx)), initial=0.0)),
+                       float(np.max(np.maximum(0.0, np.maximum(lbg - g, g - ubg)), initial=0.0)))
             comp = 0.0
             for val, lam, lo, up in ((g, lam_g, lbg, ubg), (x, lam_x, lbx, ubx)):
                 pos, neg = lam > 0, lam < 0
