@@ -3,7 +3,9 @@
 One iteration at ``(x, lam_g, lam_x)``:
 
 1. Evaluate ``f, g, grad f, J`` and the exact Hessian of the Lagrangian
-   ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix.
+   ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix; rows of ``g`` with a
+   Jacobian entry above ``scale_max_gradient`` at the start are scaled down (as IPOPT's
+   gradient-based scaling).
 2. Exact step: on the active set of the previous step, the KKT point of the QP
    with the exact Hessian plus the least inertia-correcting ``delta I``
    (:func:`solvers.sqp.qp.active_set_step`); when it is primal and dual feasible
@@ -24,6 +26,10 @@ One iteration at ``(x, lam_g, lam_x)``:
    point is treated as a rejected step.
 5. Stop when the scaled KKT error (stationarity, primal feasibility,
    complementarity, as IPOPT scales them) is below ``tol``.
+
+``max_wall_time`` is checked inside the iteration too (OSQP's ``time_limit``, the
+active-set rounds, the line search): :class:`solvers.sqp.qp.DeadlineReached` ends the run as
+``max_time`` with the last accepted iterate.
 """
 
 from __future__ import annotations
