@@ -62,7 +62,9 @@ def constraint_scale(lower: np.ndarray, upper: np.ndarray, value_at_guess: np.nd
     for b in (lower, upper):
         fin = np.isfinite(b)
         mag = np.where(fin, np.maximum(mag, np.abs(np.where(fin, b, 0.0))), mag)
-    scale = np.where(mag > 0, mag, np.where(np.isfinite(v) & (v > 0), v, 1.0))
+    # rows with zero bounds: scaled down by a large value at the guess, never amplified (a row
+    # the guess satisfies to rounding error would otherwise get the 1e-6 floor, i.e. x 1e6)
+    scale = np.where(mag > 0, mag, np.where(np.isfinite(v) & (v > 1.0), v, 1.0))
     return np.maximum(scale, 1e-6)
 
 

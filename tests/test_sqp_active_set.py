@@ -159,10 +159,11 @@ def test_osqp_subproblem_deadline_raises():
         s.solve()
 
 
-def test_sqp_row_scaling_solves_orbit_raising():
-    """orbit-raising's terminal row v_t(tf) = sqrt(1/r(tf)) has g_scale 1e-6 (the guess satisfies
-    it exactly): without the gradient-based row scaling the l1 merit accepted only alpha = 1/64
-    (500 iterations, 4.1e-3 off); with it, 9 iterations measured."""
+def test_sqp_solves_orbit_raising_with_and_without_row_scaling():
+    """orbit-raising's terminal row v_t(tf) = sqrt(1/r(tf)) is satisfied exactly by the guess; the
+    transcription used to give it the 1e-6 floor of ``constraint_scale`` (x 1e6), and then the l1
+    merit accepted only alpha = 1/64 (500 iterations, 4.1e-3 off) unless the SQP's own
+    gradient-based row scaling undid it.  With the floor fixed both settings take 9 iterations."""
     import ocp
 
     sol = ocp.solve("orbit-raising", solver="sqp", max_wall_time=120, verify=False)
@@ -170,4 +171,13 @@ def test_sqp_row_scaling_solves_orbit_raising():
     assert abs(sol.objective - 1.5252777) <= 1e-6
     assert sol.stats["iterations"] <= 30
     off = ocp.solve("orbit-raising", solver="sqp", scale_max_gradient=0, max_iter=30, verify=False)
-    assert off.status != "optimal"                   # the failure the scaling removes
+    assert off.status == "optimal" and abs(off.objective - 1.5252777) <= 1e-6
+
+
+def test_constraint_scale_never_amplifies_a_row_with_zero_bounds():
+    from ocp.scaling import constraint_scale
+
+    s = constraint_scale(np.zeros(4), np.zeros(4), np.array([1e-17, 0.5, 3.0, np.nan]))
+    np.testing.assert_array_equal(s, [1.0, 1.0, 3.0, 1.0])
+    # bounds give the magnitude when they are nonzero
+    np.testing.assert_array_equal(constraint_scale(np.array([-1e-3]), np.array([2.0]), np.array([0.0])), [2.0])
