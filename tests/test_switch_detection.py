@@ -135,12 +135,14 @@ def test_robot_arm_bang_bang_refines_to_1e6_with_fewer_nodes_than_ph(T):
 
 
 @pytest.mark.slow
-def test_quadrotor_condition_i_refines_to_1e6():
-    # the full problem of issue #7 (LG, IPOPT, default initial mesh 10 x 4), with the
+@pytest.mark.parametrize("T", ["lg", "lgr"])
+def test_quadrotor_condition_i_refines_to_1e6(T):
+    # the full problem of issue #7 (IPOPT, default initial mesh 10 x 4), with the
     # regularization 1e-2 that makes the control on the speed-bound arc unique (without it the
     # NLP's controls chatter there and no mesh meets 1e-6); benchmarks/quadrotor_refinement.py
-    # has LG and LGR and the uniform single-interval comparison
-    sol = ocp.solve("quadrotor", transcription="lg", mesh_tolerance=1e-6, max_mesh_iterations=40,
+    # has LG and LGR and the uniform single-interval comparison.  Measured with the multipliers
+    # moved between meshes: LG 9 mesh iterations / 223 IPOPT iterations, LGR 19 / 391.
+    sol = ocp.solve("quadrotor", transcription=T, mesh_tolerance=1e-6, max_mesh_iterations=40,
                     mesh_options={"regularization": 1e-2, "max_time_s": 900}, verify=False)
     assert sol.success and sol.stats["mesh_converged"], sol.stats["mesh_stop_reason"]
     assert max(sol.extras["mesh_errors"]) <= 1e-6
