@@ -391,13 +391,12 @@ class Transcription:
         # defects: for interval k, A_k X_k^T - (h_k/2) B_k F_k^T, stacked with sparse matrices
         A_rows, A_cols, A_vals, B_rows, B_cols, B_vals = [], [], [], [], [], []
         wq = np.zeros(nc)
-        w0 = np.zeros(nc)
+        w0 = _unit_weights(lay) if free else None
         r0 = 0
         defect_interval = []
         for k, sc in enumerate(lay.schemes):
             frac = 0.5 * (lay.boundaries[k + 1] - lay.boundaries[k])   # d tau / d xi
             if free:
-                np.add.at(w0, lay.interval_colloc[k], sc.weights)
                 frac = 1.0        # applied symbolically (fc_sym) below
             ids, cids = lay.interval_points[k], lay.interval_colloc[k]
             nd = sc.A.shape[0]
@@ -461,7 +460,7 @@ class Transcription:
                 lbg.append(np.array([self.min_boundary_gap])); ubg.append(np.array([np.inf]))
                 gsc.append(np.array([1.0]))
                 row += 1
-            wq = w0 * (np.asarray(lay.frac_map @ lay.boundaries).reshape(-1))
+            wq = _free_quadrature(lay, lay.boundaries)
 
         # objective
         J = S(0)
@@ -527,13 +526,10 @@ class TranscribedProblem:
 
             bnd = np.array(lay.boundaries, float)
             bnd[lay.free_boundaries] = xphys[lay.b_index]
-            w0 = np.zeros(len(lay.colloc))
-            for k, sc in enumerate(lay.schemes):
-                np.add.at(w0, lay.interval_colloc[k], sc.weights)
+            quadrature = _free_quadrature(lay, bnd)
             lay = copy.copy(lay)
             lay.boundaries = bnd
             lay.tau = np.asarray(lay.tau_map @ bnd, float).reshape(-1)
-            quadrature = w0 * np.asarray(lay.frac_map @ bnd, float).reshape(-1)
         times = t0 + (tf - t0) * (lay.tau + 1.0) * 0.5
         segments = []
         for k, sc in enumerate(lay.schemes):
@@ -606,11 +602,24 @@ class TranscribedProblem:
             from .multipliers import multiplier_data
 
             try:   # for warm starts on another mesh (mesh refinement); never fatal
-                sol._multiplier_data = multiplier_data(self, lam_g, lam_x, t0, tf, lay, quadrature)
+                sol._multiplier_data = multiplier_data(self, lam_g, lam_x, t0, tf, lay, quadrature, costates)
             except Exception:  # noqa: BLE001
                 sol._multiplier_data = None
         sol.attach(model)
         return sol
+
+
+def _unit_weights(lay: Layout) -> np.ndarray:
+    """Quadrature weights per collocation point on unit intervals (summed where points are shared)."""
+    w0 = np.zeros(len(lay.colloc))
+    for k, sc in enumerate(lay.schemes):
+        np.add.at(w0, lay.interval_colloc[k], sc.weights)
+    return w0
+
+
+def _free_quadrature(lay: Layout, boundaries: np.ndarray) -> np.ndarray:
+    """Quadrature weights in tau of a free-mesh-point layout at the given boundaries."""
+    return _unit_weights(lay) * np.asarray(lay.frac_map @ boundaries, float).reshape(-1)
 
 
 def _sparse(rows, cols, vals, m, n):

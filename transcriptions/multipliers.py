@@ -31,7 +31,8 @@ import numpy as np
 
 
 def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: float, tf: float,
-                    layout=None, quadrature: np.ndarray | None = None) -> dict[str, Any] | None:
+                    layout=None, quadrature: np.ndarray | None = None,
+                    costates: np.ndarray | None = None) -> dict[str, Any] | None:
     """Mesh-independent multiplier data of a solved transcribed problem.
 
     Parameters
@@ -45,6 +46,9 @@ def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: floa
     layout, quadrature : optional
         The layout and quadrature weights of the solved mesh when they differ from
         ``tp``'s (free mesh points: the optimised boundaries).
+    costates : ndarray, optional
+        The costates of this solution when already computed (otherwise from
+        ``tp.transcription.costates``).
 
     Returns
     -------
@@ -55,7 +59,8 @@ def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: floa
     model = tp.model
     if lam_g_phys is None or lam_x_phys is None or lay.defect_rows.size == 0 and model.nx:
         return None
-    costates = tp.transcription.costates(lay, lam_g_phys[lay.defect_rows], None)
+    if costates is None:
+        costates = tp.transcription.costates(lay, lam_g_phys[lay.defect_rows], None)
     if costates is None or not np.all(np.isfinite(costates)):
         return None
     dt_w = (tf - t0) * 0.5 * np.asarray(tp.quadrature if quadrature is None else quadrature, float)
