@@ -181,3 +181,44 @@ def test_constraint_scale_never_amplifies_a_row_with_zero_bounds():
     np.testing.assert_array_equal(s, [1.0, 1.0, 3.0, 1.0])
     # bounds give the magnitude when they are nonzero
     np.testing.assert_array_equal(constraint_scale(np.array([-1e-3]), np.array([2.0]), np.array([0.0])), [2.0])
+
+
+def test_primal_active_set_step_at_a_degenerate_vertex():
+    """An LP-like QP (zero curvature in d1, d2) whose solution is a degenerate vertex: the row
+    d1 <= 1 duplicates the bound d1 <= 1.  The primal-dual loop (active_set_step) finds no
+    working set from the same start (it activates every violated bound at once: more active rows
+    than free variables); the primal method adds only the first blocking row and ends at the
+    vertex (1, 0, 0) with multipliers of the right sign."""
+    from solvers.sqp.qp import primal_active_set_step
+
+    H = np.diag([0.0, 0.0, 1.0])
+    J = np.array([[1.0, 1.0, 1.0], [1.0, 0.0, 0.0]])
+    q = np.array([-2.0, -1.0, 0.0])
+    Hs, qv, A, l, u, m = _qp_data(H, J, [1.0, -INF], [1.0, 1.0], np.zeros(3), np.ones(3), q)
+    d0 = np.array([0.2, 0.2, 0.6])                     # feasible, on the equality row only
+    act = initial_active_set(l, u)
+    assert active_set_step(Hs, qv, A, l, u, act, m, InertiaControl()) is None
+    r = primal_active_set_step(Hs, qv, A, l, u, act, d0, m, InertiaControl())
+    assert r is not None, primal_active_set_step.reason
+    d, y, side, delta = r
+    assert delta == 0.0
+    np.testing.assert_allclose(d, [1.0, 0.0, 0.0], atol=1e-12)
+    # stationarity H d + q + A' y = 0, and the signs: upper sides y >= 0, lower sides y <= 0
+    np.testing.assert_allclose(Hs @ d + qv + A.T @ y, 0.0, atol=1e-10)
+    assert np.all(y[side == 1] >= -1e-12) and np.all(y[side == -1] <= 1e-12)
+    assert np.all(A @ d >= l - 1e-12) and np.all(A @ d <= u + 1e-12)
+
+
+@pytest.mark.slow
+def test_sqp_solves_the_moon_lander_bang_bang_problem():
+    """Moon lander (minimum fuel, bang-bang thrust, default LG mesh 40 x 4): before the primal
+    active-set step the sqp backend converged linearly (KKT 6.6e-5 after 121 iterations); now it
+    ends optimal at tol 1e-8 at the published optimum (tier 1e-5) and agrees with IPOPT."""
+    import ocp
+
+    s = ocp.solve("moon-lander", solver="sqp", max_wall_time=120)
+    ref = ocp.solve("moon-lander", solver="ipopt")
+    assert s.status == "optimal", s.message
+    assert s.stats["iterations"] <= 30
+    assert abs(s.objective - 1.42031259905) / 1.42031259905 < 1e-5
+    assert abs(s.objective - ref.objective) / ref.objective < 1e-6

@@ -148,7 +148,7 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
                        "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
-                       "scale_max_gradient": 1000.0, "print_level": 0}
+                       "scale_max_gradient": 1000.0, "primal_active_set": True, "print_level": 0}
 
     # ------------------------------------------------------------------------------------
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
@@ -295,6 +295,7 @@ class Sqp(Backend):
         d_prev = np.zeros(n)
         y_prev = np.zeros(m + n)
         nan_streak = 0
+        nan_iterations = 0              # iterations whose line search met NaN/inf
         total_qp_iter = 0
         act_prev = None                 # active set of the last step (for the exact step)
         ictl = InertiaControl()         # inertia correction of the exact step
@@ -480,6 +481,16 @@ class Sqp(Backend):
                             exact = None
                         if exact is None and int(o["print_level"]) > 1:
                             print("     exact step rejected:", active_set_step.reason)
+                        if exact is None and o["primal_active_set"] and sol.refined:
+                            # degenerate working sets (bang-bang): a primal active-set method from
+                            # the convexified QP's exact solution keeps the working set consistent
+                            exact = _qp.primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
+                                                               shift=lm, deadline=deadline)
+                            if exact is not None and exact[3] > delta_big:
+                                exact = None
+                            if int(o["print_level"]) > 1:
+                                print("     primal active-set step:", f"{_qp.primal_active_set_step.iterations} iterations"
+                                      if exact is not None else _qp.primal_active_set_step.reason)
                         floor = 1e-6 * hscale
                         while exact is None and floor <= 0.11 * hscale:
                             # the exact QP is too far from convex for the active-set iteration:
@@ -634,6 +645,7 @@ class Sqp(Backend):
                     it -= 1
                     break
                 nan_streak = nan_streak + 1 if nan_hit else 0
+                nan_iterations += int(nan_hit)
                 step_alpha = 1.0 if soc_used else alpha
                 lm_used = lm
                 # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
@@ -661,7 +673,7 @@ class Sqp(Backend):
                 step = float(np.abs(s_vec).max(initial=0.0))
                 log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
                            f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
-                           f"{' el' if use_elastic else ''}")
+                           f"{' el' if use_elastic else ''}{' nan' if nan_hit else ''}")
                 if int(o["print_level"]) > 0:
                     print(log[-1])
                 if progress is not None:
@@ -682,6 +694,9 @@ class Sqp(Backend):
                 else:
                     status, native = "max_iterations", "max_iter"
                     message = f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
+                    if nan_iterations:
+                        message += (f"; the line search met NaN/inf of f or g in {nan_iterations} iterations "
+                                    "(the iterates press against the functions' domain)")
                     it = int(o["max_iter"])
         except DeadlineReached:
             # the limit passed inside an iteration: the last accepted iterate is returned
