@@ -320,6 +320,25 @@ class InertiaControl:
             delta *= grow
 
 
+def _gmres_refine(Kq, dc, nF, fs, bs, z):
+    """Solve ``(Kq + dc I_2) z = bs`` (``I_2``: the multiplier block) by GMRES preconditioned
+    with the factorisation ``fs`` of ``Kq``, from ``z``."""
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    N = Kq.shape[0]
+    dvec = np.zeros(N)
+    dvec[nF:] = dc
+    K = Kq + sp.diags(dvec)
+    Minv = LinearOperator((N, N), matvec=lambda v: fs.solve(np.asarray(v, float)))
+    try:
+        zz, _info = gmres(K, bs, x0=z, M=Minv, rtol=1e-15, atol=0.0, restart=40, maxiter=3)
+    except TypeError:      # SciPy < 1.12: "tol"
+        zz, _info = gmres(K, bs, x0=z, M=Minv, tol=1e-15, atol=0.0, restart=40, maxiter=3)
+    r_old = np.abs(bs - K @ z).max(initial=0.0)
+    r_new = np.abs(bs - K @ zz).max(initial=0.0) if np.all(np.isfinite(zz)) else np.inf
+    return zz if r_new < r_old else z
+
+
 def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
                        fixed_delta, delta_floor, deadline):
     """The KKT point of the QP on the working set ``act_side`` (bounds in it fix their
@@ -396,12 +415,18 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
             continue
         fs = f[0]
         z = fs.solve(bs)
+        ok_ref = False
         for _r in range(10):
             res = bs - Kq @ z
             res[nF:] -= dc * z[nF:]
             if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+                ok_ref = True
                 break
             z = z + fs.solve(res)
+        if not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
+            # ill-conditioned (a large gamma): iterative refinement stalls; GMRES preconditioned
+            # by the same factorisation converges where the plain refinement does not
+            z = _gmres_refine(Kq, dc, nF, fs, bs, z)
         z[nF:] += gamma * bs[nF:]
         z = z * S
         if not np.all(np.isfinite(z)):
