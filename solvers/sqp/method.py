@@ -8,16 +8,16 @@ One iteration at ``(x, lam_g, lam_x)``:
    gradient-based scaling).
 2. Exact step: on the active set of the previous step, the KKT point of the QP
    with the exact Hessian plus the least inertia-correcting ``delta I``
-   (:func:`solvers.sqp.qp.active_set_step`); when it is primal and dual feasible
+   (:func:`solvers.sqp.active_set.active_set_step`); when it is primal and dual feasible
    for the QP, OSQP is skipped.
 3. Otherwise convexify for OSQP (sparse positive-definiteness test; the
    augmented-Lagrangian term ``rho J_A^T J_A`` on the equality and previously
-   active rows, then if needed ``delta I``), solve the QP with OSQP (fixed
-   pattern, values updated, warm start, polishing, tolerance tied to the current
-   KKT error), refine it exactly (:func:`solvers.sqp.qp.refine`) and take the
-   exact step of 2. from the active set OSQP found (``delta`` floors when the
-   active-set iteration does not converge); the convexified step only when that
-   fails.
+   active rows, then if needed ``delta I``), solve the QP with OSQP
+   (:mod:`solvers.sqp.osqp_qp`: fixed pattern, values updated, warm start,
+   polishing, tolerance tied to the current KKT error), refine it exactly
+   (:func:`solvers.sqp.active_set.refine`) and take the exact step of 2. from the
+   active set OSQP found (``delta`` floors when the active-set iteration does not
+   converge); the convexified step only when that fails.
    An inconsistent QP switches to the elastic (l1-relaxed) QP; when even that
    cannot reduce the linearised violation the problem is declared locally
    infeasible.
@@ -28,8 +28,8 @@ One iteration at ``(x, lam_g, lam_x)``:
    complementarity, as IPOPT scales them) is below ``tol``.
 
 ``max_wall_time`` is checked inside the iteration too (OSQP's ``time_limit``, the
-active-set rounds, the line search): :class:`solvers.sqp.qp.DeadlineReached` ends the run as
-``max_time`` with the last accepted iterate.
+active-set rounds, the line search): :class:`solvers.sqp.osqp_qp.DeadlineReached` ends the
+run as ``max_time`` with the last accepted iterate.
 """
 
 from __future__ import annotations
@@ -44,9 +44,10 @@ import scipy.sparse as sp
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
-from . import qp as _qp
-from .qp import (INF, DeadlineReached, InertiaControl, check_deadline, OsqpSubproblem, Pattern, QPSolution, active_set_step,
-                 initial_active_set, is_positive_definite, refine)
+from . import osqp_qp as _osqp_qp
+from .active_set import InertiaControl, active_set_step, initial_active_set, primal_active_set_step, refine
+from .kkt import is_positive_definite
+from .osqp_qp import INF, DeadlineReached, OsqpSubproblem, Pattern, QPSolution, check_deadline
 
 
 class _Evaluator:
@@ -484,13 +485,13 @@ class Sqp(Backend):
                         if exact is None and o["primal_active_set"] and sol.refined:
                             # degenerate working sets (bang-bang): a primal active-set method from
                             # the convexified QP's exact solution keeps the working set consistent
-                            exact = _qp.primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
-                                                               shift=lm, deadline=deadline)
+                            exact = primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
+                                                           shift=lm, deadline=deadline)
                             if exact is not None and exact[3] > delta_big:
                                 exact = None
                             if int(o["print_level"]) > 1:
-                                print("     primal active-set step:", f"{_qp.primal_active_set_step.iterations} iterations"
-                                      if exact is not None else _qp.primal_active_set_step.reason)
+                                print("     primal active-set step:", f"{primal_active_set_step.iterations} iterations"
+                                      if exact is not None else primal_active_set_step.reason)
                         floor = 1e-6 * hscale
                         while exact is None and floor <= 0.11 * hscale:
                             # the exact QP is too far from convex for the active-set iteration:
@@ -576,7 +577,7 @@ class Sqp(Backend):
                 if D > 0:
                     D = -max(1e-12, 0.5 * max(dHd, 0.0))
                 alpha = 1.0
-                if _qp._DEBUG:
+                if _osqp_qp._DEBUG:
                     ft1, gt1 = ev.fg(x + d)
                     print(f"     ls: nu={nu:.2e} v1={v1:.3e} lin={violation1(g + J @ d):.3e} v1(x+d)={violation1(gt1):.3e} "
                           f"gd={gd:.2e} dHd={dHd:.2e} D={D:.2e} f={f:.6e} f(x+d)={ft1:.6e} |d|={np.abs(d).max():.2e}")
