@@ -3,9 +3,9 @@
 One iteration at ``(x, lam_g, lam_x)``:
 
 1. Evaluate ``f, g, grad f, J`` and the exact Hessian of the Lagrangian
-   ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix; rows of ``g`` with a
-   Jacobian entry above ``scale_max_gradient`` at the start are scaled down (as IPOPT's
-   gradient-based scaling).
+   ``H = hess(f + lam_g^T g)`` (CasADi, :mod:`solvers.sqp.evaluator`), or a damped BFGS
+   matrix; rows of ``g`` with a Jacobian entry above ``scale_max_gradient`` at the start
+   are scaled down (as IPOPT's gradient-based scaling).
 2. Exact step: on the active set of the previous step, the KKT point of the QP
    with the exact Hessian plus the least inertia-correcting ``delta I``
    (:func:`solvers.sqp.active_set.active_set_step`); when it is primal and dual feasible
@@ -18,9 +18,9 @@ One iteration at ``(x, lam_g, lam_x)``:
    (:func:`solvers.sqp.active_set.refine`) and take the exact step of 2. from the
    active set OSQP found (``delta`` floors when the active-set iteration does not
    converge); the convexified step only when that fails.
-   An inconsistent QP switches to the elastic (l1-relaxed) QP; when even that
-   cannot reduce the linearised violation the problem is declared locally
-   infeasible.
+   An inconsistent QP switches to the elastic (l1-relaxed) QP
+   (:mod:`solvers.sqp.elastic`); when even that cannot reduce the linearised
+   violation the problem is declared locally infeasible.
 4. Globalise with the l1 merit ``f + nu ||c(x)||_1``, Armijo backtracking and a
    second-order correction when the full step is rejected.  NaN/inf at a trial
    point is treated as a rejected step.
@@ -46,46 +46,10 @@ from ocp.nlp import NLP, NLPResult, ProgressCallback
 from ..base import Backend
 from . import osqp_qp as _osqp_qp
 from .active_set import InertiaControl, active_set_step, initial_active_set, primal_active_set_step, refine
+from .elastic import _Elastic
+from .evaluator import _csc_values_in_order, _Evaluator
 from .kkt import is_positive_definite
 from .osqp_qp import INF, DeadlineReached, OsqpSubproblem, Pattern, QPSolution, check_deadline
-
-
-class _Evaluator:
-    """f, g and derivatives of the NLP (expanded SX functions when possible)."""
-
-    def __init__(self, nlp: NLP, expand: bool):
-        work = nlp
-        if expand:
-            try:
-                work = nlp.expanded()
-            except Exception:  # noqa: BLE001
-                work = nlp
-        self.fun = work.functions
-        js, hs = self.fun.jac_sparsity, self.fun.hess_sparsity
-        self.j_rows = np.asarray(js.row(), np.int64)
-        self.j_cols = np.repeat(np.arange(js.size2()), np.diff(np.asarray(js.colind(), np.int64)))
-        self.h_rows = np.asarray(hs.row(), np.int64)
-        self.h_cols = np.repeat(np.arange(hs.size2()), np.diff(np.asarray(hs.colind(), np.int64)))
-        self.sg: np.ndarray | None = None      # row scaling of g (None: none)
-
-    def fg_raw(self, x):
-        with np.errstate(all="ignore"):
-            return self.fun.f(x), self.fun.g(x)
-
-    def fg(self, x):
-        f, g = self.fg_raw(x)
-        return (f, g) if self.sg is None else (f, g * self.sg)
-
-    def derivatives(self, x):
-        grad, J = self.fun.grad_f(x), self.fun.jac_g(x)
-        if self.sg is not None:
-            J = J.copy()
-            J.data = J.data * self.sg[J.indices]      # csc: indices are row numbers; pattern kept
-        return grad, J
-
-    def hessian(self, x, lam):
-        # hess(f + lam' (sg * g)) = hess(f + (sg * lam)' g)
-        return self.fun.hess_lag(x, lam if self.sg is None else lam * self.sg, 1.0)
 
 
 def _single_threaded_blas():
@@ -710,63 +674,6 @@ class Sqp(Backend):
                  "complementarity": float(comp), "qp_iterations": int(total_qp_iter), "penalty": float(nu)}
         log.append(f"status {status}: {message}")
         return self._result(nlp, x, lam_g, lam_x, status, message, native, it, t_start, log, stats)
-
-
-class _Elastic:
-    """The l1-elastic QP: min 1/2 d'Pd + q'd + nu 1'(p + r)  s.t.  l <= J d - p + r <= u (rows),
-    bounds on d, p, r >= 0.  Its own OSQP instance, fixed pattern, set up on first use."""
-
-    def __init__(self, P_pat: Pattern, A_pat: Pattern, settings: dict, m: int, n: int):
-        self.m, self.n = m, n
-        N = n + 2 * m
-        Pe = Pattern(P_pat.rows, P_pat.cols, (N, N))
-        A = A_pat.matrix
-        Ac = A.tocoo()
-        rows = [Ac.row, np.arange(m), np.arange(m), m + n + np.arange(m), m + n + m + np.arange(m)]
-        cols = [Ac.col, n + np.arange(m), n + m + np.arange(m), n + np.arange(m), n + m + np.arange(m)]
-        Ae = Pattern(np.concatenate(rows), np.concatenate(cols), (m + n + 2 * m, N))
-        self.a_pos = Ae.positions(Ac.row, Ac.col)
-        self.p_pos = Ae.positions(np.arange(m), n + np.arange(m))
-        self.r_pos = Ae.positions(np.arange(m), n + m + np.arange(m))
-        self.sp_pos = Ae.positions(m + n + np.arange(m), n + np.arange(m))
-        self.sr_pos = Ae.positions(m + n + m + np.arange(m), n + m + np.arange(m))
-        self.P_pat, self.A_pat, self.Pe, self.Ae = P_pat, A_pat, Pe, Ae
-        self.A_order = np.lexsort((Ac.row, Ac.col))
-        self.qp = OsqpSubproblem(Pe, Ae, settings)
-        self.qp.set_tolerance(1e-8)
-
-    def solve(self, Px, Ax, q, l, u, nu):
-        m, n = self.m, self.n
-        # P pattern identical (same keys, different shape) -> same data order
-        Pe_x = Px
-        A = self.A_pat.matrix.copy()
-        A.data = Ax
-        Ac = A.tocoo()
-        Aex = np.zeros(self.Ae.nnz)
-        Aex[self.Ae.positions(Ac.row, Ac.col)] = Ac.data
-        Aex[self.p_pos] = -1.0
-        Aex[self.r_pos] = 1.0
-        Aex[self.sp_pos] = 1.0
-        Aex[self.sr_pos] = 1.0
-        qe = np.concatenate([q, nu * np.ones(2 * m)])
-        le = np.concatenate([l, np.zeros(2 * m)])
-        ue = np.concatenate([u, INF * np.ones(2 * m)])
-        self.qp.update(Px=Pe_x, Ax=Aex, q=qe, l=le, u=ue)
-        s = self.qp.solve()
-        if s.status in ("solved", "inaccurate"):
-            pr = np.maximum(s.d[n:], 0.0)
-            s1 = float(pr.sum())
-        else:
-            s1 = math.inf
-        return s, s1
-
-
-def _csc_values_in_order(M: sp.csc_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Values of ``M`` (a CasADi-built csc whose structure is the CasADi sparsity) in nonzero order."""
-    if M.nnz == len(rows):
-        return np.asarray(M.data, float)
-    C = M.tocsr().tocsc()
-    return np.asarray(C[rows, cols]).reshape(-1)
 
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
