@@ -344,34 +344,13 @@ class Sqp(Backend):
                     if Hbfgs is None and not is_positive_definite(Hfull + eps_pd * sp.identity(n, format="csc")):
                         added = False
                         if use_al:
-                            # equality rows, and the rows/bounds active in the previous QP that the
-                            # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
-                            # so the QP solution is the Newton step; for a bound the iterate sits on
-                            # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
-                            yg, yx = y_prev[:m], y_prev[m:]
-                            on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
-                            on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
-                            act_lo_g = (yg < 0) & on_lo_g
-                            act_up_g = (yg > 0) & on_up_g
-                            act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
-                            act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
-                            wg = (eq_g | act_lo_g | act_up_g).astype(float)
-                            wx = (fixed_x | act_lo_x | act_up_x).astype(float)
-                            tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
-                            tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
-                            tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
-                            tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+                            # augmented-Lagrangian term rho/2 |J_A d - b_A|^2 (see _al_rows)
+                            wg, wx, tgt_g, tgt_x = _al_rows(x, g, y_prev, lbx, ubx, lbg, ubg, fixed_x, eq_g, m)
                             JW = sp.diags(np.sqrt(wg)) @ J
                             B = (JW.T @ JW).tocsc() + sp.diags(wx)
                             rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
                             tiny = 1e-9 * hscale * sp.identity(n, format="csc")
-                            for _ in range(4):
-                                check_deadline(deadline)
-                                M = Hfull + rho * B + tiny
-                                if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
-                                    added = True
-                                    break
-                                rho *= 10.0
+                            rho, added = _al_penalty(Hfull, B, tiny, rho, eps_pd, n, deadline)
                             if not added:
                                 # negative curvature inside the null space: keep a moderate AL term
                                 # (it removes the curvature across the constraints) and add delta I
@@ -386,11 +365,7 @@ class Sqp(Backend):
                             base = Hfull
                         if not added:
                             delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
-                            while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
-                                delta *= 8.0
-                                check_deadline(deadline)
-                                if delta > 1e20:
-                                    break
+                            delta = _delta_search(base, delta, eps_pd, n, deadline)
                             delta_last = delta
                             Px = Px.copy()
                             Px[diag_pos] += delta
@@ -420,20 +395,7 @@ class Sqp(Backend):
                     # refinement fails
                     eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
                     qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-                    x_ws, y_ws = d_prev, y_prev
-                    qp_iter = 0
-                    while True:
-                        qp.set_tolerance(eps_qp)
-                        sol = qp.solve(x0=x_ws, y0=y_ws)
-                        qp_iter += sol.iterations
-                        if sol.status in ("solved", "inaccurate") and o["refine"]:
-                            d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
-                            if ok:
-                                sol.d, sol.y, sol.refined = d_r, y_r, True
-                        if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
-                            break
-                        eps_qp = max(1e-10, eps_qp * 1e-3)
-                        x_ws, y_ws = sol.d, sol.y
+                    sol, qp_iter = _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, d_prev, y_prev, o["refine"])
                     total_qp_iter += qp_iter
                     if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
                         # OSQP (on the convexified QP) found the active set; on it, take the
@@ -686,3 +648,77 @@ def _damped_bfgs(B: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
     theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
     r = theta * yv + (1 - theta) * Bs
     return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
+
+
+# ---- pieces of Sqp._solve ----------------------------------------------------------------------
+def _al_rows(x, g, y_prev, lbx, ubx, lbg, ubg, fixed_x, eq_g, m):
+    """Weights (0/1) and targets ``(wg, wx, tgt_g, tgt_x)`` of the augmented-Lagrangian term.
+
+    The rows are the equality rows, and the rows/bounds active in the previous QP (multipliers
+    ``y_prev``) that the iterate sits on: on ``{J_A d = b_A}`` the term
+    ``rho/2 |J_A d - b_A|^2`` vanishes, so the QP solution is the Newton step; for a bound the
+    iterate sits on (``b = 0``) that stops being active the term is a proximal term
+    ``rho/2 d_i^2``.
+    """
+    yg, yx = y_prev[:m], y_prev[m:]
+    on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
+    on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
+    act_lo_g = (yg < 0) & on_lo_g
+    act_up_g = (yg > 0) & on_up_g
+    act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
+    act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
+    wg = (eq_g | act_lo_g | act_up_g).astype(float)
+    wx = (fixed_x | act_lo_x | act_up_x).astype(float)
+    tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
+    tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
+    tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
+    tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+    return wg, wx, tgt_g, tgt_x
+
+
+def _al_penalty(Hfull, B, tiny, rho, eps_pd, n, deadline):
+    """``(rho, True)`` for the first of ``rho, 10 rho, 100 rho, 1000 rho`` at which
+    ``Hfull + rho B + tiny + eps_pd I`` is positive definite, else ``(10000 rho, False)``; raises
+    :class:`~solvers.sqp.osqp_qp.DeadlineReached` when ``deadline`` passes."""
+    added = False
+    for _ in range(4):
+        check_deadline(deadline)
+        M = Hfull + rho * B + tiny
+        if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
+            added = True
+            break
+        rho *= 10.0
+    return rho, added
+
+
+def _delta_search(base, delta, eps_pd, n, deadline):
+    """The first of ``delta, 8 delta, 64 delta, ...`` at which ``base + (delta + eps_pd) I``
+    is positive definite, or the first value above 1e20 (returned untested); raises
+    :class:`~solvers.sqp.osqp_qp.DeadlineReached` when ``deadline`` passes."""
+    while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
+        delta *= 8.0
+        check_deadline(deadline)
+        if delta > 1e20:
+            break
+    return delta
+
+
+def _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, x_ws, y_ws, use_refine):
+    """Solve the QP (data already in ``qp``) by OSQP at tolerance ``eps_qp``, warm-started from
+    ``(x_ws, y_ws)``, and refine the solution exactly (:func:`refine`, ``P = Preg``); while the
+    refinement fails, tighten the tolerance 1000x (down to 1e-10) and solve again from the last
+    solution.  Returns ``(solution, OSQP iterations)``."""
+    qp_iter = 0
+    while True:
+        qp.set_tolerance(eps_qp)
+        sol = qp.solve(x0=x_ws, y0=y_ws)
+        qp_iter += sol.iterations
+        if sol.status in ("solved", "inaccurate") and use_refine:
+            d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+            if ok:
+                sol.d, sol.y, sol.refined = d_r, y_r, True
+        if sol.refined or not use_refine or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+            break
+        eps_qp = max(1e-10, eps_qp * 1e-3)
+        x_ws, y_ws = sol.d, sol.y
+    return sol, qp_iter
