@@ -3,24 +3,24 @@
 One iteration at ``(x, lam_g, lam_x)``:
 
 1. Evaluate ``f, g, grad f, J`` and the exact Hessian of the Lagrangian
-   ``H = hess(f + lam_g^T g)`` (CasADi), or a damped BFGS matrix; rows of ``g`` with a
-   Jacobian entry above ``scale_max_gradient`` at the start are scaled down (as IPOPT's
-   gradient-based scaling).
+   ``H = hess(f + lam_g^T g)`` (CasADi, :mod:`solvers.sqp.evaluator`), or a damped BFGS
+   matrix; rows of ``g`` with a Jacobian entry above ``scale_max_gradient`` at the start
+   are scaled down (as IPOPT's gradient-based scaling).
 2. Exact step: on the active set of the previous step, the KKT point of the QP
    with the exact Hessian plus the least inertia-correcting ``delta I``
-   (:func:`solvers.sqp.qp.active_set_step`); when it is primal and dual feasible
+   (:func:`solvers.sqp.active_set.active_set_step`); when it is primal and dual feasible
    for the QP, OSQP is skipped.
 3. Otherwise convexify for OSQP (sparse positive-definiteness test; the
    augmented-Lagrangian term ``rho J_A^T J_A`` on the equality and previously
-   active rows, then if needed ``delta I``), solve the QP with OSQP (fixed
-   pattern, values updated, warm start, polishing, tolerance tied to the current
-   KKT error), refine it exactly (:func:`solvers.sqp.qp.refine`) and take the
-   exact step of 2. from the active set OSQP found (``delta`` floors when the
-   active-set iteration does not converge); the convexified step only when that
-   fails.
-   An inconsistent QP switches to the elastic (l1-relaxed) QP; when even that
-   cannot reduce the linearised violation the problem is declared locally
-   infeasible.
+   active rows, then if needed ``delta I``), solve the QP with OSQP
+   (:mod:`solvers.sqp.osqp_qp`: fixed pattern, values updated, warm start,
+   polishing, tolerance tied to the current KKT error), refine it exactly
+   (:func:`solvers.sqp.active_set.refine`) and take the exact step of 2. from the
+   active set OSQP found (``delta`` floors when the active-set iteration does not
+   converge); the convexified step only when that fails.
+   An inconsistent QP switches to the elastic (l1-relaxed) QP
+   (:mod:`solvers.sqp.elastic`); when even that cannot reduce the linearised
+   violation the problem is declared locally infeasible.
 4. Globalise with the l1 merit ``f + nu ||c(x)||_1``, Armijo backtracking and a
    second-order correction when the full step is rejected.  NaN/inf at a trial
    point is treated as a rejected step.
@@ -28,8 +28,8 @@ One iteration at ``(x, lam_g, lam_x)``:
    complementarity, as IPOPT scales them) is below ``tol``.
 
 ``max_wall_time`` is checked inside the iteration too (OSQP's ``time_limit``, the
-active-set rounds, the line search): :class:`solvers.sqp.qp.DeadlineReached` ends the run as
-``max_time`` with the last accepted iterate.
+active-set rounds, the line search): :class:`solvers.sqp.osqp_qp.DeadlineReached` ends the
+run as ``max_time`` with the last accepted iterate.
 """
 
 from __future__ import annotations
@@ -44,47 +44,12 @@ import scipy.sparse as sp
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
-from . import qp as _qp
-from .qp import (INF, DeadlineReached, InertiaControl, check_deadline, OsqpSubproblem, Pattern, QPSolution, active_set_step,
-                 initial_active_set, is_positive_definite, refine)
-
-
-class _Evaluator:
-    """f, g and derivatives of the NLP (expanded SX functions when possible)."""
-
-    def __init__(self, nlp: NLP, expand: bool):
-        work = nlp
-        if expand:
-            try:
-                work = nlp.expanded()
-            except Exception:  # noqa: BLE001
-                work = nlp
-        self.fun = work.functions
-        js, hs = self.fun.jac_sparsity, self.fun.hess_sparsity
-        self.j_rows = np.asarray(js.row(), np.int64)
-        self.j_cols = np.repeat(np.arange(js.size2()), np.diff(np.asarray(js.colind(), np.int64)))
-        self.h_rows = np.asarray(hs.row(), np.int64)
-        self.h_cols = np.repeat(np.arange(hs.size2()), np.diff(np.asarray(hs.colind(), np.int64)))
-        self.sg: np.ndarray | None = None      # row scaling of g (None: none)
-
-    def fg_raw(self, x):
-        with np.errstate(all="ignore"):
-            return self.fun.f(x), self.fun.g(x)
-
-    def fg(self, x):
-        f, g = self.fg_raw(x)
-        return (f, g) if self.sg is None else (f, g * self.sg)
-
-    def derivatives(self, x):
-        grad, J = self.fun.grad_f(x), self.fun.jac_g(x)
-        if self.sg is not None:
-            J = J.copy()
-            J.data = J.data * self.sg[J.indices]      # csc: indices are row numbers; pattern kept
-        return grad, J
-
-    def hessian(self, x, lam):
-        # hess(f + lam' (sg * g)) = hess(f + (sg * lam)' g)
-        return self.fun.hess_lag(x, lam if self.sg is None else lam * self.sg, 1.0)
+from . import osqp_qp as _osqp_qp
+from .active_set import InertiaControl, active_set_step, initial_active_set, primal_active_set_step, refine
+from .elastic import _Elastic
+from .evaluator import _csc_values_in_order, _Evaluator
+from .kkt import is_positive_definite
+from .osqp_qp import INF, DeadlineReached, OsqpSubproblem, Pattern, QPSolution, check_deadline
 
 
 def _single_threaded_blas():
@@ -379,34 +344,13 @@ class Sqp(Backend):
                     if Hbfgs is None and not is_positive_definite(Hfull + eps_pd * sp.identity(n, format="csc")):
                         added = False
                         if use_al:
-                            # equality rows, and the rows/bounds active in the previous QP that the
-                            # iterate sits on: on {J_A d = b_A} the term rho/2 |J_A d - b_A|^2 vanishes,
-                            # so the QP solution is the Newton step; for a bound the iterate sits on
-                            # (b = 0) that stops being active the term is a proximal term rho/2 d_i^2.
-                            yg, yx = y_prev[:m], y_prev[m:]
-                            on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
-                            on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
-                            act_lo_g = (yg < 0) & on_lo_g
-                            act_up_g = (yg > 0) & on_up_g
-                            act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
-                            act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
-                            wg = (eq_g | act_lo_g | act_up_g).astype(float)
-                            wx = (fixed_x | act_lo_x | act_up_x).astype(float)
-                            tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
-                            tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
-                            tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
-                            tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+                            # augmented-Lagrangian term rho/2 |J_A d - b_A|^2 (see _al_rows)
+                            wg, wx, tgt_g, tgt_x = _al_rows(x, g, y_prev, lbx, ubx, lbg, ubg, fixed_x, eq_g, m)
                             JW = sp.diags(np.sqrt(wg)) @ J
                             B = (JW.T @ JW).tocsc() + sp.diags(wx)
                             rho = max(rho_al / 10.0, hscale) if rho_al > 0 else hscale
                             tiny = 1e-9 * hscale * sp.identity(n, format="csc")
-                            for _ in range(4):
-                                check_deadline(deadline)
-                                M = Hfull + rho * B + tiny
-                                if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
-                                    added = True
-                                    break
-                                rho *= 10.0
+                            rho, added = _al_penalty(Hfull, B, tiny, rho, eps_pd, n, deadline)
                             if not added:
                                 # negative curvature inside the null space: keep a moderate AL term
                                 # (it removes the curvature across the constraints) and add delta I
@@ -421,11 +365,7 @@ class Sqp(Backend):
                             base = Hfull
                         if not added:
                             delta = max(1e-8 * hscale, delta_last / 4.0) if delta_last > 0 else 1e-4 * hscale
-                            while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
-                                delta *= 8.0
-                                check_deadline(deadline)
-                                if delta > 1e20:
-                                    break
+                            delta = _delta_search(base, delta, eps_pd, n, deadline)
                             delta_last = delta
                             Px = Px.copy()
                             Px[diag_pos] += delta
@@ -455,20 +395,7 @@ class Sqp(Backend):
                     # refinement fails
                     eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
                     qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-                    x_ws, y_ws = d_prev, y_prev
-                    qp_iter = 0
-                    while True:
-                        qp.set_tolerance(eps_qp)
-                        sol = qp.solve(x0=x_ws, y0=y_ws)
-                        qp_iter += sol.iterations
-                        if sol.status in ("solved", "inaccurate") and o["refine"]:
-                            d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
-                            if ok:
-                                sol.d, sol.y, sol.refined = d_r, y_r, True
-                        if sol.refined or not o["refine"] or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
-                            break
-                        eps_qp = max(1e-10, eps_qp * 1e-3)
-                        x_ws, y_ws = sol.d, sol.y
+                    sol, qp_iter = _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, d_prev, y_prev, o["refine"])
                     total_qp_iter += qp_iter
                     if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
                         # OSQP (on the convexified QP) found the active set; on it, take the
@@ -484,13 +411,13 @@ class Sqp(Backend):
                         if exact is None and o["primal_active_set"] and sol.refined:
                             # degenerate working sets (bang-bang): a primal active-set method from
                             # the convexified QP's exact solution keeps the working set consistent
-                            exact = _qp.primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
-                                                               shift=lm, deadline=deadline)
+                            exact = primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
+                                                           shift=lm, deadline=deadline)
                             if exact is not None and exact[3] > delta_big:
                                 exact = None
                             if int(o["print_level"]) > 1:
-                                print("     primal active-set step:", f"{_qp.primal_active_set_step.iterations} iterations"
-                                      if exact is not None else _qp.primal_active_set_step.reason)
+                                print("     primal active-set step:", f"{primal_active_set_step.iterations} iterations"
+                                      if exact is not None else primal_active_set_step.reason)
                         floor = 1e-6 * hscale
                         while exact is None and floor <= 0.11 * hscale:
                             # the exact QP is too far from convex for the active-set iteration:
@@ -576,7 +503,7 @@ class Sqp(Backend):
                 if D > 0:
                     D = -max(1e-12, 0.5 * max(dHd, 0.0))
                 alpha = 1.0
-                if _qp._DEBUG:
+                if _osqp_qp._DEBUG:
                     ft1, gt1 = ev.fg(x + d)
                     print(f"     ls: nu={nu:.2e} v1={v1:.3e} lin={violation1(g + J @ d):.3e} v1(x+d)={violation1(gt1):.3e} "
                           f"gd={gd:.2e} dHd={dHd:.2e} D={D:.2e} f={f:.6e} f(x+d)={ft1:.6e} |d|={np.abs(d).max():.2e}")
@@ -711,63 +638,6 @@ class Sqp(Backend):
         return self._result(nlp, x, lam_g, lam_x, status, message, native, it, t_start, log, stats)
 
 
-class _Elastic:
-    """The l1-elastic QP: min 1/2 d'Pd + q'd + nu 1'(p + r)  s.t.  l <= J d - p + r <= u (rows),
-    bounds on d, p, r >= 0.  Its own OSQP instance, fixed pattern, set up on first use."""
-
-    def __init__(self, P_pat: Pattern, A_pat: Pattern, settings: dict, m: int, n: int):
-        self.m, self.n = m, n
-        N = n + 2 * m
-        Pe = Pattern(P_pat.rows, P_pat.cols, (N, N))
-        A = A_pat.matrix
-        Ac = A.tocoo()
-        rows = [Ac.row, np.arange(m), np.arange(m), m + n + np.arange(m), m + n + m + np.arange(m)]
-        cols = [Ac.col, n + np.arange(m), n + m + np.arange(m), n + np.arange(m), n + m + np.arange(m)]
-        Ae = Pattern(np.concatenate(rows), np.concatenate(cols), (m + n + 2 * m, N))
-        self.a_pos = Ae.positions(Ac.row, Ac.col)
-        self.p_pos = Ae.positions(np.arange(m), n + np.arange(m))
-        self.r_pos = Ae.positions(np.arange(m), n + m + np.arange(m))
-        self.sp_pos = Ae.positions(m + n + np.arange(m), n + np.arange(m))
-        self.sr_pos = Ae.positions(m + n + m + np.arange(m), n + m + np.arange(m))
-        self.P_pat, self.A_pat, self.Pe, self.Ae = P_pat, A_pat, Pe, Ae
-        self.A_order = np.lexsort((Ac.row, Ac.col))
-        self.qp = OsqpSubproblem(Pe, Ae, settings)
-        self.qp.set_tolerance(1e-8)
-
-    def solve(self, Px, Ax, q, l, u, nu):
-        m, n = self.m, self.n
-        # P pattern identical (same keys, different shape) -> same data order
-        Pe_x = Px
-        A = self.A_pat.matrix.copy()
-        A.data = Ax
-        Ac = A.tocoo()
-        Aex = np.zeros(self.Ae.nnz)
-        Aex[self.Ae.positions(Ac.row, Ac.col)] = Ac.data
-        Aex[self.p_pos] = -1.0
-        Aex[self.r_pos] = 1.0
-        Aex[self.sp_pos] = 1.0
-        Aex[self.sr_pos] = 1.0
-        qe = np.concatenate([q, nu * np.ones(2 * m)])
-        le = np.concatenate([l, np.zeros(2 * m)])
-        ue = np.concatenate([u, INF * np.ones(2 * m)])
-        self.qp.update(Px=Pe_x, Ax=Aex, q=qe, l=le, u=ue)
-        s = self.qp.solve()
-        if s.status in ("solved", "inaccurate"):
-            pr = np.maximum(s.d[n:], 0.0)
-            s1 = float(pr.sum())
-        else:
-            s1 = math.inf
-        return s, s1
-
-
-def _csc_values_in_order(M: sp.csc_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Values of ``M`` (a CasADi-built csc whose structure is the CasADi sparsity) in nonzero order."""
-    if M.nnz == len(rows):
-        return np.asarray(M.data, float)
-    C = M.tocsr().tocsc()
-    return np.asarray(C[rows, cols]).reshape(-1)
-
-
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
     """Powell-damped BFGS update of ``B`` (stays positive definite)."""
     Bs = B @ s
@@ -778,3 +648,77 @@ def _damped_bfgs(B: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
     theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
     r = theta * yv + (1 - theta) * Bs
     return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
+
+
+# ---- pieces of Sqp._solve ----------------------------------------------------------------------
+def _al_rows(x, g, y_prev, lbx, ubx, lbg, ubg, fixed_x, eq_g, m):
+    """Weights (0/1) and targets ``(wg, wx, tgt_g, tgt_x)`` of the augmented-Lagrangian term.
+
+    The rows are the equality rows, and the rows/bounds active in the previous QP (multipliers
+    ``y_prev``) that the iterate sits on: on ``{J_A d = b_A}`` the term
+    ``rho/2 |J_A d - b_A|^2`` vanishes, so the QP solution is the Newton step; for a bound the
+    iterate sits on (``b = 0``) that stops being active the term is a proximal term
+    ``rho/2 d_i^2``.
+    """
+    yg, yx = y_prev[:m], y_prev[m:]
+    on_lo_g = np.isfinite(lbg) & (np.abs(g - lbg) <= 1e-9 * (1 + np.abs(lbg)))
+    on_up_g = np.isfinite(ubg) & (np.abs(g - ubg) <= 1e-9 * (1 + np.abs(ubg)))
+    act_lo_g = (yg < 0) & on_lo_g
+    act_up_g = (yg > 0) & on_up_g
+    act_lo_x = (yx < 0) & np.isfinite(lbx) & (x == lbx)
+    act_up_x = (yx > 0) & np.isfinite(ubx) & (x == ubx)
+    wg = (eq_g | act_lo_g | act_up_g).astype(float)
+    wx = (fixed_x | act_lo_x | act_up_x).astype(float)
+    tgt_g = np.where(eq_g | act_lo_g, lbg - g, np.where(act_up_g, ubg - g, 0.0))
+    tgt_x = np.where(fixed_x | act_lo_x, lbx - x, np.where(act_up_x, ubx - x, 0.0))
+    tgt_g = np.where(np.isfinite(tgt_g), tgt_g, 0.0)
+    tgt_x = np.where(np.isfinite(tgt_x), tgt_x, 0.0)
+    return wg, wx, tgt_g, tgt_x
+
+
+def _al_penalty(Hfull, B, tiny, rho, eps_pd, n, deadline):
+    """``(rho, True)`` for the first of ``rho, 10 rho, 100 rho, 1000 rho`` at which
+    ``Hfull + rho B + tiny + eps_pd I`` is positive definite, else ``(10000 rho, False)``; raises
+    :class:`~solvers.sqp.osqp_qp.DeadlineReached` when ``deadline`` passes."""
+    added = False
+    for _ in range(4):
+        check_deadline(deadline)
+        M = Hfull + rho * B + tiny
+        if is_positive_definite(M + eps_pd * sp.identity(n, format="csc")):
+            added = True
+            break
+        rho *= 10.0
+    return rho, added
+
+
+def _delta_search(base, delta, eps_pd, n, deadline):
+    """The first of ``delta, 8 delta, 64 delta, ...`` at which ``base + (delta + eps_pd) I``
+    is positive definite, or the first value above 1e20 (returned untested); raises
+    :class:`~solvers.sqp.osqp_qp.DeadlineReached` when ``deadline`` passes."""
+    while not is_positive_definite(base + (delta + eps_pd) * sp.identity(n, format="csc")):
+        delta *= 8.0
+        check_deadline(deadline)
+        if delta > 1e20:
+            break
+    return delta
+
+
+def _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, x_ws, y_ws, use_refine):
+    """Solve the QP (data already in ``qp``) by OSQP at tolerance ``eps_qp``, warm-started from
+    ``(x_ws, y_ws)``, and refine the solution exactly (:func:`refine`, ``P = Preg``); while the
+    refinement fails, tighten the tolerance 1000x (down to 1e-10) and solve again from the last
+    solution.  Returns ``(solution, OSQP iterations)``."""
+    qp_iter = 0
+    while True:
+        qp.set_tolerance(eps_qp)
+        sol = qp.solve(x0=x_ws, y0=y_ws)
+        qp_iter += sol.iterations
+        if sol.status in ("solved", "inaccurate") and use_refine:
+            d_r, y_r, ok = refine(Preg, q, Aop, l_qp, u_qp, sol.d, sol.y)
+            if ok:
+                sol.d, sol.y, sol.refined = d_r, y_r, True
+        if sol.refined or not use_refine or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
+            break
+        eps_qp = max(1e-10, eps_qp * 1e-3)
+        x_ws, y_ws = sol.d, sol.y
+    return sol, qp_iter
