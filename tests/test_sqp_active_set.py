@@ -222,3 +222,23 @@ def test_sqp_solves_the_moon_lander_bang_bang_problem():
     assert s.stats["iterations"] <= 30
     assert abs(s.objective - 1.42031259905) / 1.42031259905 < 1e-5
     assert abs(s.objective - ref.objective) / ref.objective < 1e-6
+
+
+def test_sqp_filter_globalization_on_cart_pole():
+    """globalization="filter" (Waechter-Biegler filter with the switching condition, the l1
+    merit as fallback): cart-pole (LG 10 x 8) reaches the published optimum; measured 24
+    iterations against 105 with the default l1 merit line search (docs/backends.md)."""
+    import ocp
+
+    s = ocp.solve("cart-pole", solver="sqp", globalization="filter", max_wall_time=120)
+    assert s.status == "optimal", s.message
+    assert abs(s.objective - 58.8076674) / 58.8076674 < 1e-6
+    assert s.stats["iterations"] <= 40
+
+
+def test_sqp_rejects_an_unknown_globalization():
+    import ocp
+    from ocp.errors import MethodOptionError
+
+    with pytest.raises(MethodOptionError, match="globalization='trust' is not one of 'merit', 'filter'"):
+        ocp.solve("brachistochrone", solver="sqp", globalization="trust")

@@ -34,7 +34,6 @@ class _Elastic:
         self.sp_pos = Ae.positions(m + n + np.arange(m), n + np.arange(m))
         self.sr_pos = Ae.positions(m + n + m + np.arange(m), n + m + np.arange(m))
         self.P_pat, self.A_pat, self.Pe, self.Ae = P_pat, A_pat, Pe, Ae
-        self.A_order = np.lexsort((Ac.row, Ac.col))
         self.qp = OsqpSubproblem(Pe, Ae, settings)
         self.qp.set_tolerance(1e-8)
 
@@ -42,11 +41,11 @@ class _Elastic:
         m, n = self.m, self.n
         # P pattern identical (same keys, different shape) -> same data order
         Pe_x = Px
+        # the coo order of A's fixed pattern is that of a_pos (computed once at set-up)
         A = self.A_pat.matrix.copy()
         A.data = Ax
-        Ac = A.tocoo()
         Aex = np.zeros(self.Ae.nnz)
-        Aex[self.Ae.positions(Ac.row, Ac.col)] = Ac.data
+        Aex[self.a_pos] = A.tocoo().data
         Aex[self.p_pos] = -1.0
         Aex[self.r_pos] = 1.0
         Aex[self.sp_pos] = 1.0

@@ -104,6 +104,15 @@ class Sqp(Backend):
     nan_limit : int
         Stop with ``numerical_error`` after this many consecutive iterations whose
         line search met NaN/inf (default 8).
+    primal_active_set : bool
+        When the primal-dual active-set loop fails on the QP with the exact Hessian (degenerate
+        working sets: bang-bang controls), solve it by a primal active-set method from the
+        convexified QP's exact solution (default True).
+    globalization : {"merit", "filter"}
+        ``"merit"`` (default): l1 merit function with Armijo backtracking; ``"filter"``: the
+        filter of Waechter & Biegler (2006) with the switching condition, the l1 merit as the
+        fallback when the filter rejects every step length (measured: cart-pole 24 instead of
+        105 iterations, but orbit-raising ends at another local optimum; docs/backends.md).
     """
 
     name = "sqp"
@@ -113,7 +122,21 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
                        "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
-                       "scale_max_gradient": 1000.0, "primal_active_set": True, "print_level": 0}
+                       "scale_max_gradient": 1000.0, "primal_active_set": True, "globalization": "merit", "print_level": 0}
+
+    #: options with a fixed set of values
+    option_choices = {"hessian": ("exact", "bfgs"), "convexify": ("auto", "delta"),
+                      "globalization": ("merit", "filter")}
+
+    def __init__(self, **options: Any):
+        super().__init__(**options)
+        from ocp.errors import MethodOptionError
+
+        for key, allowed in self.option_choices.items():
+            if self.options[key] not in allowed:
+                raise MethodOptionError(
+                    f"solver 'sqp': option {key}={self.options[key]!r} is not one of "
+                    f"{', '.join(repr(a) for a in allowed)}")
 
     # ------------------------------------------------------------------------------------
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
@@ -254,6 +277,9 @@ class Sqp(Backend):
             Hbfgs = np.eye(n)
 
         nu = 1.0
+        filt: list[tuple[float, float]] = []   # filter entries (theta, f) with their margins
+        theta0 = violation1(g)
+        theta_max, theta_min = 1e4 * max(1.0, theta0), 1e-4 * max(1.0, theta0)
         lm = 0.0
         delta_last = 0.0
         rho_al = 0.0
@@ -291,7 +317,6 @@ class Sqp(Backend):
                         message = "the Hessian of the Lagrangian is NaN/inf at the current iterate"
                         it -= 1
                         break
-                    Hx = np.zeros(P_pat.nnz)
                     hv = _csc_values_in_order(H, hr, hc)
                     Hx = P_pat.scatter(h_pos, hv[h_up])
                     Hfull = H
@@ -373,12 +398,12 @@ class Sqp(Backend):
                     else:
                         delta_last = delta_last / 4.0 if delta_last > 1e-12 else 0.0
 
-                    def al_true_y(dd, yy, sh=None):
+                    def al_true_y(dd, yy):
                         """Multipliers of the QP without the augmented-Lagrangian term."""
                         if rho_used == 0.0:
                             return yy
                         yy = yy.copy()
-                        rg = J @ dd - tgt_g if sh is None else J @ dd - (tgt_g - sh * wg)
+                        rg = J @ dd - tgt_g
                         yy[:m] += rho_used * wg * rg
                         yy[m:] += rho_used * wx * (dd - tgt_x)
                         return yy
@@ -511,7 +536,36 @@ class Sqp(Backend):
                 accepted = False
                 soc_used = False
                 x_new = f_new = g_new = None
-                while alpha >= 1e-12:
+                f_type_step = False
+
+                def acceptable(ft, gt, a, mode):
+                    """Acceptance of a trial point: l1 merit (Armijo) or the filter of Waechter &
+                    Biegler (2006), with the switching condition for f-type steps."""
+                    nonlocal f_type_step
+                    if mode == "merit":
+                        return ft + nu * violation1(gt) <= phi0 + 1e-4 * a * D + 1e-14 * abs(phi0)
+                    th = violation1(gt)
+                    if th > theta_max:
+                        return False
+                    for thj, fj in filt:
+                        if th >= thj and ft >= fj:
+                            return False
+                    if gd < 0 and v1 <= theta_min and (a * -gd) ** 2.3 > v1 ** 1.1:
+                        f_type_step = True
+                        return ft <= f + 1e-4 * a * gd + 1e-14 * abs(f)
+                    f_type_step = False
+                    return th <= (1 - 1e-5) * v1 or ft <= f - 1e-5 * v1
+
+                modes = ["filter", "merit"] if o["globalization"] == "filter" else ["merit"]
+                mode = modes[0]
+                while True:
+                    if alpha < 1e-12:
+                        if mode == "filter":
+                            # the filter rejects every step length: the l1 merit decides instead
+                            # (this method's substitute for a feasibility restoration phase)
+                            mode, alpha = "merit", 1.0
+                            continue
+                        break
                     check_deadline(deadline)
                     xt = x + alpha * d
                     ft, gt = ev.fg(xt)
@@ -519,8 +573,7 @@ class Sqp(Backend):
                         nan_hit = True
                         alpha *= 0.5
                         continue
-                    phit = ft + nu * violation1(gt)
-                    if phit <= phi0 + 1e-4 * alpha * D + 1e-14 * abs(phi0):
+                    if acceptable(ft, gt, alpha, mode):
                         accepted, x_new, f_new, g_new = True, xt, ft, gt
                         break
                     if alpha == 1.0 and o["soc"] and not use_elastic and m > 0:
@@ -542,9 +595,6 @@ class Sqp(Backend):
                         if s2 is not None and s2.status in ("solved", "inaccurate"):
                             d2, y2 = s2.d, s2.y
                             if o["refine"] and not newton:
-                                if Aop is None:
-                                    Aop = A_pat.matrix.copy()
-                                    Aop.data = Ax
                                 dr, yr, ok = refine(Preg, q, Aop, l2, u2, d2, y2)
                                 if ok:
                                     d2, y2 = dr, yr
@@ -552,7 +602,7 @@ class Sqp(Backend):
                             xs = x + d2
                             fs_, gs_ = ev.fg(xs)
                             if math.isfinite(fs_) and np.all(np.isfinite(gs_)):
-                                if fs_ + nu * violation1(gs_) <= phi0 + 1e-4 * D:
+                                if acceptable(fs_, gs_, 1.0, mode):
                                     accepted, x_new, f_new, g_new = True, xs, fs_, gs_
                                     # keep the multipliers of the main QP (those of the
                                     # shifted QP are a worse estimate)
@@ -571,6 +621,8 @@ class Sqp(Backend):
                         message = f"the line search failed (KKT error {err:.2e})"
                     it -= 1
                     break
+                if mode == "filter" and not f_type_step:
+                    filt.append(((1 - 1e-5) * v1, f - 1e-5 * v1))
                 nan_streak = nan_streak + 1 if nan_hit else 0
                 nan_iterations += int(nan_hit)
                 step_alpha = 1.0 if soc_used else alpha

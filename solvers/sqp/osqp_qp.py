@@ -97,12 +97,11 @@ class OsqpSubproblem:
         self.settings = dict(settings)
         self.solver = osqp.OSQP()
         P0 = P_pattern.matrix.copy()
+        # OSQP reads the (fixed) patterns at set-up: P with zeros, A with ones; every solve
+        # updates the values only
         P0.data = np.zeros(P_pattern.nnz)
-        # OSQP needs a matrix with the full pattern at set-up: put ones on it, update later.
-        P0.data[:] = 0.0
         A0 = A_pattern.matrix.copy()
         A0.data = np.ones(A_pattern.nnz)
-        self._setup_P = P0
         self.solver.setup(P=_with_explicit(P0), q=np.zeros(self.n), A=_with_explicit(A0),
                           l=-INF * np.ones(self.mA), u=INF * np.ones(self.mA), **self.settings)
         self.eps = (self.settings.get("eps_abs", 1e-3), self.settings.get("eps_rel", 1e-3))
