@@ -221,3 +221,27 @@ def test_slsqp_status_map_is_total():
     assert map_status(8, 1.0, 1e-6) == "infeasible"
     assert map_status(8, 0.0, 1e-6) == "numerical_error"
     assert map_status(9, 0.0, 1e-6) == "max_iterations"
+
+
+def test_quadrotor_condition_I_has_local_optima_closer_than_the_agreement_tolerance():
+    """Why the cross-backend agreement on the quadrotor is checked from a common point: the
+    LG 20 NLP has several local optima within 2e-5 of each other.  IPOPT itself, started from
+    the default guess with tf scaled by 1.0 / 0.9 / 1.25 and the rotor speeds by 1.0 / 1.05 / 1.0,
+    ends at 12.5392881, 12.5390750 and 12.5392372 (all optimal; 15 such starts gave 5 distinct
+    optima, spread 1.7e-5, docs/backends.md).  A backend that reaches another local optimum from
+    the cold guess is therefore not wrong at the 1e-6 level."""
+    import ocp
+    from problems.quadrotor import Quadrotor
+
+    prob = Quadrotor()
+    g0 = prob.guess()
+    objs = []
+    for scale_tf, uscale in ((1.0, 1.0), (0.9, 1.05), (1.25, 1.0)):
+        g = dict(g0, tf=g0["tf"] * scale_tf, t=np.asarray(g0["t"]) * scale_tf,
+                 controls={k: np.asarray(v) * uscale for k, v in g0["controls"].items()})
+        s = ocp.solve(prob, transcription="lg", nodes=20, solver="ipopt", guess=g, verify=False)
+        assert s.status == "optimal", s.message
+        objs.append(s.objective)
+    spread = (max(objs) - min(objs)) / min(objs)
+    assert spread > 1e-6, objs
+    assert all(abs(o - 12.5392) < 5e-4 for o in objs), objs
