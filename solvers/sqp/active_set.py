@@ -111,7 +111,7 @@ class InertiaControl:
 
 
 def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
-                       fixed_delta, delta_floor, deadline):
+                       fixed_delta, delta_floor, deadline, gmres: bool = False):
     """The KKT point of the QP on the working set ``act_side`` (bounds in it fix their
     variables, rows in it are equalities) with ``H + (delta + shift) I``, ``delta`` the least
     inertia-correcting value.  Returns ``(d, y, delta)``, ``"inconsistent"`` (the working set's
@@ -194,7 +194,7 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
                 ok_ref = True
                 break
             z = z + fs.solve(res)
-        if not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
+        if gmres and not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
             # ill-conditioned (a large gamma): iterative refinement stalls; GMRES preconditioned
             # by the same factorisation converges where the plain refinement does not
             z = _gmres_refine(Kq, dc, nF, fs, bs, z)
@@ -354,7 +354,7 @@ def primal_active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: n
     for it in range(max_iter):
         check_deadline(deadline)
         res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act, m, n, control, shift,
-                                 None, 0.0, deadline)
+                                 None, 0.0, deadline, gmres=True)
         if res is None or isinstance(res, str):
             primal_active_set_step.reason = f"working set {it}: {res or 'no inertia correction'}"
             return None
