@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from benchmarks.sqp_library_table import table  # noqa: E402
+from benchmarks.sqp_library_table import table
 
 
 def _case(problem, solver, status, it, wall, err):

@@ -110,6 +110,17 @@ class InertiaControl:
             delta *= grow
 
 
+def _matrices(H: sp.spmatrix, A: sp.csc_matrix, m: int):
+    """The forms of ``H`` and ``J = A[:m]`` the working-set solves read: ``H`` as coo and csr,
+    its diagonal, ``J`` as csc rows and coo."""
+    Hc = sp.coo_matrix(H)
+    hd = np.zeros(H.shape[0])
+    on = Hc.row == Hc.col
+    np.add.at(hd, Hc.row[on], Hc.data[on])
+    Jm = A[:m] if m > 0 else None
+    return Hc, sp.csr_matrix(H), hd, Jm, (sp.coo_matrix(Jm) if m > 0 else None)
+
+
 def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
                        fixed_delta, delta_floor, deadline, gmres: bool = False):
     """The KKT point of the QP on the working set ``act_side`` (bounds in it fix their
@@ -254,16 +265,10 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
     value) passes.
     """
     n = H.shape[0]
-    Hc = sp.coo_matrix(H)
-    Hcsr = sp.csr_matrix(H)
-    Jm = A[:m] if m > 0 else None
+    Hc, Hcsr, hd, Jm, Jcoo = _matrices(H, A, m)
     act_side = act_side.copy()
-    Jcoo = sp.coo_matrix(Jm) if m > 0 else None
     n_changed = len(act_side)
     prev_side = last_cand = last_new = None
-    hd = np.zeros(n)
-    dmask = Hc.row == Hc.col
-    np.add.at(hd, Hc.row[dmask], Hc.data[dmask])
     for rnd in range(max_rounds):
         check_deadline(deadline)
         res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
@@ -340,13 +345,7 @@ def primal_active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: n
     or ``None`` (``primal_active_set_step.reason`` says why).
     """
     n = H.shape[0]
-    Hc = sp.coo_matrix(H)
-    Hcsr = sp.csr_matrix(H)
-    Jm = A[:m] if m > 0 else None
-    Jcoo = sp.coo_matrix(Jm) if m > 0 else None
-    hd = np.zeros(n)
-    dmask = Hc.row == Hc.col
-    np.add.at(hd, Hc.row[dmask], Hc.data[dmask])
+    Hc, Hcsr, hd, Jm, Jcoo = _matrices(H, A, m)
     act = act_side.copy()
     d = d0.copy()
     Ad = A @ d

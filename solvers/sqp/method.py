@@ -240,8 +240,15 @@ class Sqp(Backend):
         qp = OsqpSubproblem(P_pat, A_pat, settings)
         qp.deadline = deadline
 
+        delta_big = math.inf            # set per iteration: 0.11 max|H|
+
+        def bounded(step):
+            """An exact step that needs ``delta > delta_big`` is no Newton step (far from a local
+            minimiser, strongly indefinite reduced Hessian, a short gradient-like step): none."""
+            return None if step is None or step[3] > delta_big else step
+
         def ass(*a, **k):
-            return active_set_step(*a, deadline=deadline, **k)
+            return bounded(active_set_step(*a, deadline=deadline, **k))
         elastic: OsqpSubproblem | None = None
 
         def A_values(Jm):
@@ -343,17 +350,14 @@ class Sqp(Backend):
                 exact = None
                 newton = False
                 qp_iter = 0
+                delta_big = 0.11 * hscale
                 if Hbfgs is None and o["newton_step"]:
-                    # first iteration: from the equality rows and the bounds the multipliers mark
+                    # first iteration: from the equality rows and the bounds the multipliers mark;
+                    # a step rejected for its large delta leaves the convexified QP below (the
+                    # augmented-Lagrangian term on the active rows) to make more progress (cart-pole)
                     start0 = act_prev if act_prev is not None else initial_active_set(l_qp, u_qp, np.concatenate([lam_g, lam_x]))
                     exact = ass(Hfull, grad, Aop, l_qp, u_qp, start0, m, ictl, shift=lm,
                                             max_rounds=8)
-                delta_big = 0.11 * hscale
-                if exact is not None and exact[3] > delta_big:
-                    # far from a local minimiser (strongly indefinite reduced Hessian): a large
-                    # delta I makes the step a short gradient-like one; the convexified QP below
-                    # (augmented-Lagrangian term on the active rows) makes more progress (cart-pole)
-                    exact = None
                 if exact is not None:
                     sol = QPSolution(exact[0], exact[1], "solved", 0, refined=True, osqp_status="skipped")
                     newton = True
@@ -429,17 +433,13 @@ class Sqp(Backend):
                         start = refine.last_active if sol.refined else initial_active_set(l_qp, u_qp, sol.y)
                         exact = ass(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl, shift=lm,
                                                 max_rounds=25)
-                        if exact is not None and exact[3] > delta_big:
-                            exact = None
                         if exact is None and int(o["print_level"]) > 1:
                             print("     exact step rejected:", active_set_step.reason)
                         if exact is None and o["primal_active_set"] and sol.refined:
                             # degenerate working sets (bang-bang): a primal active-set method from
                             # the convexified QP's exact solution keeps the working set consistent
-                            exact = primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m, ictl,
-                                                           shift=lm, deadline=deadline)
-                            if exact is not None and exact[3] > delta_big:
-                                exact = None
+                            exact = bounded(primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m,
+                                                                   ictl, shift=lm, deadline=deadline))
                             if int(o["print_level"]) > 1:
                                 print("     primal active-set step:", f"{primal_active_set_step.iterations} iterations"
                                       if exact is not None else primal_active_set_step.reason)
@@ -449,8 +449,6 @@ class Sqp(Backend):
                             # the least delta (from 1e-6 |H| up, 10x) at which it converges
                             exact = ass(Hfull, grad, Aop, l_qp, u_qp, start, m, ictl,
                                                     shift=lm, max_rounds=6, delta_floor=floor)
-                            if exact is not None and exact[3] > delta_big:
-                                exact = None
                             floor *= 10.0
                         if exact is not None:
                             sol.d, sol.y, sol.refined = exact[0], exact[1], True
@@ -556,8 +554,7 @@ class Sqp(Backend):
                     f_type_step = False
                     return th <= (1 - 1e-5) * v1 or ft <= f - 1e-5 * v1
 
-                modes = ["filter", "merit"] if o["globalization"] == "filter" else ["merit"]
-                mode = modes[0]
+                mode = o["globalization"]
                 while True:
                     if alpha < 1e-12:
                         if mode == "filter":
