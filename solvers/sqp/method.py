@@ -50,6 +50,7 @@ from .elastic import _Elastic
 from .evaluator import _csc_values_in_order, _Evaluator
 from .kkt import is_positive_definite
 from .osqp_qp import INF, DeadlineReached, OsqpSubproblem, Pattern, QPSolution, check_deadline
+from .restoration import NormalStep, relax, relaxation
 
 
 def _single_threaded_blas():
@@ -122,7 +123,7 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
                        "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
-                       "scale_max_gradient": 1000.0, "primal_active_set": True, "globalization": "merit", "print_level": 0}
+                       "scale_max_gradient": 1000.0, "primal_active_set": True, "globalization": "merit", "restoration": True, "print_level": 0}
 
     #: options with a fixed set of values
     option_choices = {"hessian": ("exact", "bfgs"), "convexify": ("auto", "delta"),
@@ -250,6 +251,8 @@ class Sqp(Backend):
         def ass(*a, **k):
             return bounded(active_set_step(*a, deadline=deadline, **k))
         elastic: OsqpSubproblem | None = None
+        normal: NormalStep | None = None      # least-squares normal step (restoration)
+        restoring = False
 
         def A_values(Jm):
             Ax = np.zeros(A_pat.nnz)
@@ -343,13 +346,40 @@ class Sqp(Backend):
                 Ax = A_values(J)
                 Aop = A_pat.matrix.copy()
                 Aop.data = Ax
+                relaxed = False
+                qp_iter_normal = 0
+                if restoring:
+                    # inconsistent linearisation (see :mod:`solvers.sqp.restoration`): the rows
+                    # relaxed by the residual of the least-squares normal step
+                    if normal is None:
+                        normal = NormalStep(jr, jc, m, n, settings)
+                    normal.qp.deadline = deadline
+                    d_r = normal.solve(_csc_values_in_order(J, jr, jc), l_qp, u_qp)
+                    qp_iter_normal = normal.iterations
+                    total_qp_iter += qp_iter_normal
+                    if d_r is not None:
+                        r_star = relaxation(J @ d_r, l_qp[:m], u_qp[:m])
+                        r1, v1_now = float(np.abs(r_star).sum()), violation1(g)
+                        if v1_now > tol and prim > max(tol, 1e-6) and v1_now - r1 <= 1e-7 * max(1.0, v1_now):
+                            status, native = "infeasible", "infeasible_stationary"
+                            message = (f"locally infeasible: the linearised constraints cannot reduce the "
+                                       f"violation ({v1_now:.3e}, l1; least-squares normal step)")
+                            it -= 1
+                            break
+                        l_qp, u_qp = relax(l_qp, u_qp, r_star, m)
+                        relaxed = True
+                        if _osqp_qp._DEBUG:
+                            print(f"     restoration: v1={v1_now:.3e} relaxed by {r1:.3e} ({qp_iter_normal} OSQP it., "
+                                  f"refined {normal.refined})")
+                        if r1 <= 1e-3 * v1_now:
+                            restoring = False     # (nearly) consistent: the plain QP next iteration
                 # ---- exact step on the previous active set (no QP solve when it is the QP's) ---
                 # the KKT system of the active set with the exact Hessian (+ the smallest inertia-
                 # correcting delta I): when the previous QP's active set still gives a primal and
                 # dual feasible point of this QP, that is a local QP solution and OSQP is skipped
                 exact = None
                 newton = False
-                qp_iter = 0
+                qp_iter = qp_iter_normal
                 delta_big = 0.11 * hscale
                 if Hbfgs is None and o["newton_step"]:
                     # first iteration: from the equality rows and the bounds the multipliers mark;
@@ -424,8 +454,10 @@ class Sqp(Backend):
                     # refinement fails
                     eps_qp = float(np.clip(0.1 * err, 1e-6, qp_eps)) if o["refine"] else float(np.clip(0.01 * err, 1e-10, qp_eps))
                     qp.update(Px=Px, Ax=Ax, q=q, l=l_qp, u=u_qp)
-                    sol, qp_iter = _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, d_prev, y_prev, o["refine"])
-                    total_qp_iter += qp_iter
+                    sol, qp_iter_main = _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, d_r if relaxed else d_prev,
+                                                  y_prev, o["refine"], fallback=relaxed)
+                    qp_iter += qp_iter_main
+                    total_qp_iter += qp_iter_main
                     if not newton and o["newton_step"] and Hbfgs is None and sol.status in ("solved", "inaccurate"):
                         # OSQP (on the convexified QP) found the active set; on it, take the
                         # exact-Hessian step with the least inertia-correcting delta -> Newton's
@@ -464,6 +496,22 @@ class Sqp(Backend):
                 use_elastic = False
                 if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
                     use_elastic = True
+                    if relaxed:
+                        # the relaxed QP failed too (OSQP): the normal step alone, a pure
+                        # feasibility step (the multipliers stay)
+                        use_elastic = False
+                        sol = QPSolution(d_r, y_prev.copy(), "solved", 0, osqp_status=sol.osqp_status)
+                        newton = False
+                        rho_used = 0.0
+                        Preg = sp.identity(n, format="csc") * 0.0
+                    elif o["restoration"] and m > 0:
+                        # the same iteration again with the relaxed rows
+                        restoring = True
+                        log.append(f"{it:4d} inconsistent QP ({sol.osqp_status}, {qp_iter} OSQP it.): "
+                                   f"least-squares relaxation from the next iteration")
+                        if int(o["print_level"]) > 0:
+                            print(log[-1])
+                        continue
                 elif sol.status in ("unbounded", "nonconvex"):
                     status, native = "numerical_error", f"qp_{sol.status}"
                     message = f"the QP subproblem is {sol.status} (OSQP: {sol.osqp_status})"
@@ -504,8 +552,10 @@ class Sqp(Backend):
                     s_lin = s1
                 else:
                     d, y = (sol.d, sol.y) if newton else (sol.d, al_true_y(sol.d, sol.y))
-                    s_lin = 0.0
                 d = np.clip(x + d, lbx, ubx) - x
+                if not use_elastic:
+                    # the relaxed QP reduces the linearised violation only to that of its step
+                    s_lin = min(violation1(g + J @ d), violation1(g)) if relaxed else 0.0
 
                 # ---- merit / line search -------------------------------------------------------
                 v1 = violation1(g)
@@ -752,11 +802,12 @@ def _delta_search(base, delta, eps_pd, n, deadline):
     return delta
 
 
-def _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, x_ws, y_ws, use_refine):
+def _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, x_ws, y_ws, use_refine, fallback=False):
     """Solve the QP (data already in ``qp``) by OSQP at tolerance ``eps_qp``, warm-started from
     ``(x_ws, y_ws)``, and refine the solution exactly (:func:`refine`, ``P = Preg``); while the
     refinement fails, tighten the tolerance 1000x (down to 1e-10) and solve again from the last
-    solution.  Returns ``(solution, OSQP iterations)``."""
+    solution; with ``fallback`` (the caller has another step: the relaxed QP's normal step) not
+    after OSQP reached its iteration limit.  Returns ``(solution, OSQP iterations)``."""
     qp_iter = 0
     while True:
         qp.set_tolerance(eps_qp)
@@ -768,6 +819,8 @@ def _solve_qp(qp, Preg, q, Aop, l_qp, u_qp, eps_qp, x_ws, y_ws, use_refine):
                 sol.d, sol.y, sol.refined = d_r, y_r, True
         if sol.refined or not use_refine or eps_qp <= 1e-10 or sol.status not in ("solved", "inaccurate"):
             break
+        if fallback and "maximum iterations" in sol.osqp_status:
+            break          # ADMM is not converging on this QP, and the caller has another step
         eps_qp = max(1e-10, eps_qp * 1e-3)
         x_ws, y_ws = sol.d, sol.y
     return sol, qp_iter
