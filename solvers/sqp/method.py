@@ -18,9 +18,10 @@ One iteration at ``(x, lam_g, lam_x)``:
    (:func:`solvers.sqp.active_set.refine`) and take the exact step of 2. from the
    active set OSQP found (``delta`` floors when the active-set iteration does not
    converge); the convexified step only when that fails.
-   An inconsistent QP switches to the elastic (l1-relaxed) QP
-   (:mod:`solvers.sqp.elastic`); when even that cannot reduce the linearised
-   violation the problem is declared locally infeasible.
+   An inconsistent QP is relaxed by the residual of a least-squares normal step
+   (:mod:`solvers.sqp.restoration`; the l1-elastic QP of :mod:`solvers.sqp.elastic` with
+   ``restoration=False`` or when the normal step fails); when the normal step cannot reduce
+   the linearised violation the problem is declared locally infeasible.
 4. Globalise with the l1 merit ``f + nu ||c(x)||_1``, Armijo backtracking and a
    second-order correction when the full step is rejected.  NaN/inf at a trial
    point is treated as a rejected step.
@@ -114,6 +115,9 @@ class Sqp(Backend):
         filter of Waechter & Biegler (2006) with the switching condition, the l1 merit as the
         fallback when the filter rejects every step length (measured: cart-pole 24 instead of
         105 iterations, but orbit-raising ends at another local optimum; docs/backends.md).
+    restoration : bool
+        An inconsistent QP is relaxed by the residual of the least-squares normal step
+        (:mod:`solvers.sqp.restoration`, default True); False: the l1-elastic QP instead.
     """
 
     name = "sqp"
