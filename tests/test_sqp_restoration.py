@@ -87,3 +87,20 @@ def test_restoration_off_uses_the_elastic_qp():
     assert "least-squares relaxation" not in r.log
     assert r.status == "optimal", r.message
     np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-8)
+
+
+def test_a_failing_normal_step_falls_back_to_the_elastic_qp(monkeypatch):
+    # the normal step's QP fails (OSQP): the iteration takes the elastic QP instead of asking
+    # for the relaxation again (which would repeat the same iteration until max_iter)
+    monkeypatch.setattr(NormalStep, "solve", lambda self, *a: None)
+    r = Sqp().solve(_bounded_square_root_nlp())
+    assert r.status == "optimal", r.message
+    np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-8)
+    assert r.log.count("least-squares relaxation") == 1
+    assert " el" in r.log
+
+
+def test_relaxed_iterations_are_flagged_in_the_log():
+    r = Sqp().solve(_bounded_square_root_nlp())
+    rows = [ln for ln in r.log.splitlines() if ln.split()[:1] == ["2"]]
+    assert rows and (" rl" in rows[0] or " ns" in rows[0]), r.log

@@ -498,17 +498,20 @@ class Sqp(Backend):
                 elif sol.refined:
                     act_prev = refine.last_active
                 use_elastic = False
+                normal_only = False
                 if sol.status == "infeasible" or (sol.status in ("inaccurate", "failed") and not sol.refined):
                     use_elastic = True
                     if relaxed:
                         # the relaxed QP failed too (OSQP): the normal step alone, a pure
                         # feasibility step (the multipliers stay)
                         use_elastic = False
+                        normal_only = True
                         sol = QPSolution(d_r, y_prev.copy(), "solved", 0, osqp_status=sol.osqp_status)
                         newton = False
                         rho_used = 0.0
                         Preg = sp.identity(n, format="csc") * 0.0
-                    elif o["restoration"] and m > 0:
+                    elif o["restoration"] and m > 0 and not restoring:
+                        # (restoring here means the normal step itself failed: the elastic QP)
                         # the same iteration again with the relaxed rows
                         restoring = True
                         log.append(f"{it:4d} inconsistent QP ({sol.osqp_status}, {qp_iter} OSQP it.): "
@@ -627,7 +630,7 @@ class Sqp(Backend):
                     if acceptable(ft, gt, alpha, mode):
                         accepted, x_new, f_new, g_new = True, xt, ft, gt
                         break
-                    if alpha == 1.0 and o["soc"] and not use_elastic and m > 0:
+                    if alpha == 1.0 and o["soc"] and not use_elastic and not normal_only and m > 0:
                         # second-order correction: same QP, constraints shifted by g(x+d) - g - J d
                         shift = gt - g - J @ d
                         l2, u2 = l_qp.copy(), u_qp.copy()
@@ -703,7 +706,7 @@ class Sqp(Backend):
                 step = float(np.abs(s_vec).max(initial=0.0))
                 log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
                            f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
-                           f"{' el' if use_elastic else ''}{' nan' if nan_hit else ''}")
+                           f"{' el' if use_elastic else ''}{' ns' if normal_only else ' rl' if relaxed else ''}{' nan' if nan_hit else ''}")
                 if int(o["print_level"]) > 0:
                     print(log[-1])
                 if progress is not None:
