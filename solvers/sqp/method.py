@@ -109,7 +109,8 @@ class Sqp(Backend):
     primal_active_set : bool
         When the primal-dual active-set loop fails on the QP with the exact Hessian (degenerate
         working sets: bang-bang controls), solve it by a primal active-set method from the
-        convexified QP's exact solution (default True).
+        convexified QP's exact solution (default True; after 3 failures in a row only every
+        10th iteration).
     globalization : {"merit", "filter"}
         ``"merit"`` (default): l1 merit function with Armijo backtracking; ``"filter"``: the
         filter of Waechter & Biegler (2006) with the switching condition, the l1 merit as the
@@ -256,6 +257,7 @@ class Sqp(Backend):
             return bounded(active_set_step(*a, deadline=deadline, **k))
         elastic: OsqpSubproblem | None = None
         normal: NormalStep | None = None      # least-squares normal step (restoration)
+        pas_failures = 0                      # consecutive failures of the primal active-set step
         restoring = False
 
         def A_values(Jm):
@@ -471,11 +473,16 @@ class Sqp(Backend):
                                                 max_rounds=25)
                         if exact is None and int(o["print_level"]) > 1:
                             print("     exact step rejected:", active_set_step.reason)
-                        if exact is None and o["primal_active_set"] and sol.refined:
+                        if (exact is None and o["primal_active_set"] and sol.refined
+                                and (pas_failures < 3 or it % 10 == 0)):
                             # degenerate working sets (bang-bang): a primal active-set method from
-                            # the convexified QP's exact solution keeps the working set consistent
+                            # the convexified QP's exact solution keeps the working set consistent.
+                            # After 3 failures in a row only every 10th iteration tries it (a
+                            # failure costs up to 400 KKT solves and changes nothing: free-flying
+                            # robot, where it never succeeds, runs 2x as many iterations per second)
                             exact = bounded(primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m,
                                                                    ictl, shift=lm, deadline=deadline))
+                            pas_failures = 0 if exact is not None else pas_failures + 1
                             if int(o["print_level"]) > 1:
                                 print("     primal active-set step:", f"{primal_active_set_step.iterations} iterations"
                                       if exact is not None else primal_active_set_step.reason)
