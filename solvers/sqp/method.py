@@ -269,6 +269,12 @@ class Sqp(Backend):
         def violation1(gv):
             return float(np.sum(np.maximum(0.0, np.maximum(lbg - gv, gv - ubg))))
 
+        def cannot_reduce(v_now, v_lin):
+            """At an infeasible point (never at a feasible one: there d = 0 is feasible for the QP,
+            so an "infeasible" QP verdict is OSQP's inaccurate detection), the linearised
+            constraints cannot reduce the l1 violation: a stationary point of the infeasibility."""
+            return v_now > tol and prim > max(tol, 1e-6) and v_now - v_lin <= 1e-7 * max(1.0, v_now)
+
         def kkt(x, grad, J, g, lam_g, lam_x):
             r = grad + J.T @ lam_g + lam_x
             s_max = 100.0
@@ -352,6 +358,7 @@ class Sqp(Backend):
                 Ax = A_values(J)
                 Aop = A_pat.matrix.copy()
                 Aop.data = Ax
+                v1 = violation1(g)              # the l1 violation at x (the merit's, the QPs')
                 relaxed = False
                 qp_iter_normal = 0
                 if restoring:
@@ -359,25 +366,25 @@ class Sqp(Backend):
                     # relaxed by the residual of the least-squares normal step
                     if normal is None:
                         normal = NormalStep(jr, jc, m, n, settings)
-                    normal.qp.deadline = deadline
+                        normal.qp.deadline = deadline
                     d_r = normal.solve(_csc_values_in_order(J, jr, jc), l_qp, u_qp)
                     qp_iter_normal = normal.iterations
                     total_qp_iter += qp_iter_normal
                     if d_r is not None:
                         r_star = relaxation(J @ d_r, l_qp[:m], u_qp[:m])
-                        r1, v1_now = float(np.abs(r_star).sum()), violation1(g)
-                        if v1_now > tol and prim > max(tol, 1e-6) and v1_now - r1 <= 1e-7 * max(1.0, v1_now):
+                        r1 = float(np.abs(r_star).sum())
+                        if cannot_reduce(v1, r1):
                             status, native = "infeasible", "infeasible_stationary"
                             message = (f"locally infeasible: the linearised constraints cannot reduce the "
-                                       f"violation ({v1_now:.3e}, l1; least-squares normal step)")
+                                       f"violation ({v1:.3e}, l1; least-squares normal step)")
                             it -= 1
                             break
                         l_qp, u_qp = relax(l_qp, u_qp, r_star, m)
                         relaxed = True
                         if _osqp_qp._DEBUG:
-                            print(f"     restoration: v1={v1_now:.3e} relaxed by {r1:.3e} ({qp_iter_normal} OSQP it., "
+                            print(f"     restoration: v1={v1:.3e} relaxed by {r1:.3e} ({qp_iter_normal} OSQP it., "
                                   f"refined {normal.refined})")
-                        if r1 <= 1e-3 * v1_now:
+                        if r1 <= 1e-3 * v1:
                             restoring = False     # (nearly) consistent: the plain QP next iteration
                 # ---- exact step on the previous active set (no QP solve when it is the QP's) ---
                 # the KKT system of the active set with the exact Hessian (+ the smallest inertia-
@@ -516,7 +523,7 @@ class Sqp(Backend):
                         sol = QPSolution(d_r, y_prev.copy(), "solved", 0, osqp_status=sol.osqp_status)
                         newton = False
                         rho_used = 0.0
-                        Preg = sp.identity(n, format="csc") * 0.0
+                        Preg = sp.csc_matrix((n, n))
                     elif o["restoration"] and m > 0 and not restoring:
                         # (restoring here means the normal step itself failed: the elastic QP)
                         # the same iteration again with the relaxed rows
@@ -534,7 +541,6 @@ class Sqp(Backend):
                     if elastic is None:
                         elastic = _Elastic(P_pat, A_pat, settings, m, n)
                         elastic.qp.deadline = deadline
-                    v1 = violation1(g)
                     nu_el = max(nu, 10.0)
                     best = None
                     for _ in range(4):
@@ -554,9 +560,7 @@ class Sqp(Backend):
                         message = f"the QP subproblem failed (OSQP: {sol.osqp_status}) and so did the elastic QP"
                         break
                     esol, s1 = best
-                    # never at a feasible point: there d = 0 is feasible for the QP, so an
-                    # "infeasible" QP verdict is OSQP's (inaccurate) detection, not the problem's
-                    if v1 > tol and prim > max(tol, 1e-6) and v1 - s1 <= 1e-7 * max(1.0, v1):
+                    if cannot_reduce(v1, s1):
                         status, native = "infeasible", "infeasible_stationary"
                         message = (f"locally infeasible: the linearised constraints cannot reduce the "
                                    f"violation ({v1:.3e}, l1) even with penalty {nu_el:.1e}")
@@ -569,10 +573,9 @@ class Sqp(Backend):
                 d = np.clip(x + d, lbx, ubx) - x
                 if not use_elastic:
                     # the relaxed QP reduces the linearised violation only to that of its step
-                    s_lin = min(violation1(g + J @ d), violation1(g)) if relaxed else 0.0
+                    s_lin = min(violation1(g + J @ d), v1) if relaxed else 0.0
 
                 # ---- merit / line search -------------------------------------------------------
-                v1 = violation1(g)
                 dHd = float(d @ (Preg @ d))
                 gd = float(grad @ d)
                 # penalty: at least the multipliers (exactness) and Nocedal-Wright (18.36);

@@ -20,7 +20,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from .active_set import refine
-
 from .osqp_qp import INF, OsqpSubproblem, Pattern
 
 
@@ -43,7 +42,7 @@ class NormalStep:
         s.update(eps_abs=1e-6, eps_rel=1e-6, polishing=True, max_iter=max(4000, int(s.get("max_iter", 4000)) // 5))
         self.qp = OsqpSubproblem(self.P_pat, self.A_pat, s)
         self.Px = np.concatenate([np.full(n, self.zeta), np.ones(m)])
-        self.d_last: np.ndarray | None = None
+        self.P = sp.diags(self.Px, format="csc")
         self.iterations = 0
         self.refined = False
 
@@ -70,7 +69,7 @@ class NormalStep:
         # a residual far above the least-squares one: free-flying robot)
         A = self.A_pat.matrix.copy()
         A.data = Ax
-        zr, _, ok = refine(sp.diags(self.Px, format="csc"), np.zeros(n + m), A, l_qp / scale, u_qp / scale, z, s.y)
+        zr, _, ok = refine(self.P, np.zeros(n + m), A, l_qp / scale, u_qp / scale, z, s.y)
         if ok:
             z = zr
         self.refined = ok
@@ -88,13 +87,9 @@ def relax(l_qp: np.ndarray, u_qp: np.ndarray, r: np.ndarray, m: int, margin: flo
     """The row limits moved by ``r`` on the violated side (equality rows: both), widened by a
     small ``margin`` relative to |r| so that ``d_R`` is strictly inside."""
     l2, u2 = l_qp.copy(), u_qp.copy()
-    up, lo = r > 0, r < 0
-    rr = np.abs(r) * (1.0 + margin) + margin
+    widened = r + np.sign(r) * (np.abs(r) * margin + margin)
     eq = l_qp[:m] == u_qp[:m]
-    u2[:m] = np.where(up, u_qp[:m] + rr, u_qp[:m])
-    l2[:m] = np.where(lo, l_qp[:m] - rr, l_qp[:m])
     # an equality row moves as a whole (it stays an equality)
-    shift = np.where(eq, r, 0.0)
-    l2[:m] = np.where(eq, l_qp[:m] + shift, l2[:m])
-    u2[:m] = np.where(eq, u_qp[:m] + shift, u2[:m])
+    u2[:m] += np.where(eq, r, np.maximum(widened, 0.0))
+    l2[:m] += np.where(eq, r, np.minimum(widened, 0.0))
     return l2, u2
