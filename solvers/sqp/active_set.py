@@ -24,7 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import osqp_qp as _osqp_qp
-from .kkt import _gmres_refine, _sym_with_diagonal, is_positive_definite, ldl_inertia, quasidefinite_solve
+from .kkt import (_gmres_refine, _sym_with_diagonal, is_positive_definite, ldl_inertia, pardiso_inertia,
+                  quasidefinite_solve)
 from .osqp_qp import INF, check_deadline
 
 
@@ -122,12 +123,17 @@ def _matrices(H: sp.spmatrix, A: sp.csc_matrix, m: int):
 
 
 def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
-                       fixed_delta, delta_floor, deadline, gmres: bool = False):
+                       fixed_delta, delta_floor, deadline, gmres: bool = False, inertia: str = "finsler"):
     """The KKT point of the QP on the working set ``act_side`` (bounds in it fix their
     variables, rows in it are equalities) with ``H + (delta + shift) I``, ``delta`` the least
     inertia-correcting value.  Returns ``(d, y, delta)``, ``"inconsistent"`` (the working set's
     rows cannot all hold: a degenerate set), another reason string, or ``None`` (no ``delta``
-    gives the right inertia)."""
+    gives the right inertia).
+
+    ``inertia="finsler"``: the inertia test of ``H + delta I + gamma J_W'J_W`` (QDLDL, stable
+    without pivoting) and a quasi-definite solve; ``"pardiso"``: the inertia read from PARDISO's
+    pivoted LDL^T of the KKT matrix itself, which also solves it (the barrier mode of the SQP,
+    :mod:`solvers.sqp.barrier`, where the Finsler test needs ``gamma`` beyond 1e7)."""
     ab = act_side[m:]
     B = ab != 0
     F = ~B
@@ -180,6 +186,22 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
         # inertia test without an indefinite factorisation: the reduced Hessian of
         # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
         # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
+        if inertia == "pardiso":
+            res = _pardiso_solve(Hs, hdF, SF, Js, delta, S, K0, rhs, bs, nF, nW, N)
+            if res is None:
+                continue
+            z, resid = res
+            sc = 1.0 + np.abs(rhs).max(initial=0.0)
+            if _osqp_qp._DEBUG:
+                print(f"       pdas (pardiso) nF={nF} nW={nW} delta={delta:.1e} resid={resid:.1e}")
+            if resid > 1e-8 * sc:
+                active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
+                sol = "inconsistent"
+                break
+            if fixed_delta is None and delta_floor == 0:
+                control.last = delta if delta > 0 else control.last
+            sol = (z, delta)
+            break
         Ms = None
         for gamma in (1.0, 1e4, 1e7):
             Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
@@ -245,10 +267,39 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
     return d, y, delta
 
 
+def _pardiso_solve(Hs, hdF, SF, Js, delta, S, K0, rhs, bs, nF, nW, N):
+    """The scaled KKT system ``[H + delta I, J_W'; J_W, -dc I]`` by PARDISO: ``(z, residual)`` when
+    its inertia is ``(nF, nW, 0)``, else ``None``."""
+    dc = 1e-9
+    Kd = sp.bmat([[(Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2)).tocsc(), Js.T],
+                  [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
+    C = Kd.tocoo()
+    off = C.row != C.col
+    dg = np.zeros(N)
+    np.add.at(dg, C.row[~off], C.data[~off])
+    f = pardiso_inertia(_sym_with_diagonal(C.row[off], C.col[off], C.data[off], dg, N))
+    if f is None or f[1] != nF or f[2] != nW:
+        return None
+    z = f[0].solve(bs)
+    Kx = (Kd + sp.diags(np.concatenate([np.zeros(nF), dc * np.ones(nW)]))) if nW else Kd
+    for _ in range(10):
+        r = bs - Kx @ z
+        if np.abs(r).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+            break
+        z = z + f[0].solve(r)
+    else:
+        z = _gmres_refine(Kd, dc, nF, f[0], bs, z)
+    z = z * S
+    if not np.all(np.isfinite(z)):
+        return None
+    resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
+    return z, resid
+
+
 def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
                     act_side: np.ndarray, m: int, control: InertiaControl, shift: float = 0.0,
                     max_rounds: int = 12, tol: float = 1e-9, fixed_delta: float | None = None,
-                    delta_floor: float = 0.0, deadline: float | None = None):
+                    delta_floor: float = 0.0, deadline: float | None = None, inertia: str = "finsler"):
     """A KKT point of ``min 1/2 d'(H + (delta + shift) I)d + q'd, l <= A d <= u``, ``A = [J; I]``
     (``m`` rows of ``J``, then the ``n`` bound rows), at which the reduced Hessian on the active
     set is positive definite, by a primal-dual active-set iteration from ``act_side``
@@ -272,7 +323,7 @@ def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarr
     for rnd in range(max_rounds):
         check_deadline(deadline)
         res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
-                                 fixed_delta, delta_floor, deadline)
+                                 fixed_delta, delta_floor, deadline, inertia=inertia)
         if res is None:
             active_set_step.reason = "no inertia correction found"
             return None
@@ -330,7 +381,7 @@ active_set_step.reason = ""
 def primal_active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
                            u: np.ndarray, act_side: np.ndarray, d0: np.ndarray, m: int,
                            control: InertiaControl, shift: float = 0.0, max_iter: int = 400,
-                           tol: float = 1e-9, deadline: float | None = None):
+                           tol: float = 1e-9, deadline: float | None = None, inertia: str = "finsler"):
     """A KKT point of the QP of :func:`active_set_step` by a *primal* active-set method.
 
     Starts at the feasible ``d0`` whose working set ``act_side`` is consistent (the exact
@@ -353,7 +404,7 @@ def primal_active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: n
     for it in range(max_iter):
         check_deadline(deadline)
         res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act, m, n, control, shift,
-                                 None, 0.0, deadline, gmres=True)
+                                 None, 0.0, deadline, gmres=True, inertia=inertia)
         if res is None or isinstance(res, str):
             primal_active_set_step.reason = f"working set {it}: {res or 'no inertia correction'}"
             return None

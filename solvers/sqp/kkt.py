@@ -107,3 +107,48 @@ def _gmres_refine(Kq, dc, nF, fs, bs, z):
     r_new = np.abs(bs - K @ zz).max(initial=0.0) if np.all(np.isfinite(zz)) else np.inf
     return zz if r_new < r_old else z
 
+
+
+_PARDISO = None
+
+
+class _PardisoFactor:
+    """A PARDISO (MKL, Bunch-Kaufman pivoting) factorisation of a symmetric indefinite matrix."""
+
+    def __init__(self, M: sp.csc_matrix):
+        import pypardiso
+
+        self.A = sp.triu(sp.csr_matrix(M), format="csr")
+        self.A.sort_indices()
+        global _PARDISO
+        if _PARDISO is None:
+            _PARDISO = pypardiso.PyPardisoSolver(mtype=-2)
+            _PARDISO.set_statistical_info_off()
+            import warnings as _w
+            with _w.catch_warnings():
+                _w.simplefilter("ignore")
+                _PARDISO.set_iparm(11, 1)     # symmetric weighted matching + scaling (KKT matrices)
+                _PARDISO.set_iparm(13, 1)
+                _PARDISO.set_iparm(8, 5)      # iterative refinement steps
+            try:                              # one thread: small systems on a shared machine
+                _PARDISO.libmkl.MKL_Set_Num_Threads(1)
+            except Exception:  # noqa: BLE001
+                pass
+        self.ps = _PARDISO
+        self.ps.remove_stored_factorization() if hasattr(self.ps, "remove_stored_factorization") else None
+        self.ps.factorize(self.A)
+        ip = self.ps.get_iparms()
+        self.n_pos, self.n_neg = int(ip[22]), int(ip[23])
+        self.n_perturbed = int(ip[14])
+
+    def solve(self, b):
+        return np.asarray(self.ps.solve(self.A, np.asarray(b, float)), float).reshape(-1)
+
+
+def pardiso_inertia(M: sp.csc_matrix):
+    """``(solver, n_pos, n_neg)`` by PARDISO with pivoting, or ``None``."""
+    try:
+        f = _PardisoFactor(M)
+    except Exception:  # noqa: BLE001
+        return None
+    return f, f.n_pos, f.n_neg

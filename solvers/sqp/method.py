@@ -119,6 +119,11 @@ class Sqp(Backend):
     restoration : bool
         An inconsistent QP is relaxed by the residual of the least-squares normal step
         (:mod:`solvers.sqp.restoration`, default True); False: the l1-elastic QP instead.
+    bounds : {"active-set", "barrier"}
+        ``"active-set"`` (default): bounds and inequality rows are QP constraints;
+        ``"barrier"``: a primal-dual log barrier on them, one SQP per barrier parameter
+        (:mod:`solvers.sqp.barrier`; needs ``pypardiso``).  Measured: free-flying-robot, which
+        the active-set mode does not finish, in 74 iterations (docs/backends.md).
     """
 
     name = "sqp"
@@ -128,11 +133,12 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "hessian": "exact",
                        "convexify": "auto", "refine": True, "polish": True, "qp_max_iter": 20000,
                        "soc": True, "newton_step": True, "max_wall_time": None, "expand": True, "nan_limit": 8,
-                       "scale_max_gradient": 1000.0, "primal_active_set": True, "globalization": "merit", "restoration": True, "print_level": 0}
+                       "scale_max_gradient": 1000.0, "primal_active_set": True, "globalization": "merit", "restoration": True, "bounds": "active-set",
+                       "print_level": 0}
 
     #: options with a fixed set of values
     option_choices = {"hessian": ("exact", "bfgs"), "convexify": ("auto", "delta"),
-                      "globalization": ("merit", "filter")}
+                      "globalization": ("merit", "filter"), "bounds": ("active-set", "barrier")}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -143,12 +149,26 @@ class Sqp(Backend):
                 raise MethodOptionError(
                     f"solver 'sqp': option {key}={self.options[key]!r} is not one of "
                     f"{', '.join(repr(a) for a in allowed)}")
+        if self.options["bounds"] == "barrier":
+            try:
+                import pypardiso
+
+                pypardiso.PyPardisoSolver(mtype=-2)      # loads MKL's mkl_rt
+            except Exception as exc:  # noqa: BLE001 (ImportError, or MKL not found)
+                raise MethodOptionError(
+                    "solver 'sqp': bounds='barrier' solves its KKT systems with PARDISO, which is not "
+                    f"available here ({type(exc).__name__}: {exc}); install it with "
+                    "pip install 'ocpkit[barrier]' (pypardiso and MKL), or use bounds='active-set'") from exc
 
     # ------------------------------------------------------------------------------------
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         t_start = time.perf_counter()
         try:
             with _single_threaded_blas():
+                if self.options["bounds"] == "barrier":
+                    from .barrier import solve_barrier
+
+                    return solve_barrier(self, nlp, progress, t_start)
                 return self._solve(nlp, progress, t_start)
         except KeyboardInterrupt:
             x = getattr(self, "_last_x", np.asarray(nlp.x0, float))
@@ -175,6 +195,9 @@ class Sqp(Backend):
         lbx, ubx = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
         lbg, ubg = np.asarray(nlp.lbg, float), np.asarray(nlp.ubg, float)
         ev = self._ev = _Evaluator(nlp, bool(o["expand"]))
+        bar = getattr(self, "_barrier", None)
+        if bar is not None:
+            ev = self._ev = bar.wrap(ev)
         log: list[str] = []
         deadline = None if o["max_wall_time"] is None else t_start + float(o["max_wall_time"])
         x = np.clip(np.asarray(nlp.x0, float), lbx, ubx)
@@ -204,6 +227,8 @@ class Sqp(Backend):
             rmax = np.asarray(Ja.max(axis=1).todense()).ravel()
             sg = np.where(rmax > gmax, gmax / np.maximum(rmax, 1e-300), 1.0)
             sg = np.maximum(sg, 1e-8)
+            if getattr(self, "_sg_fixed", None) is not None:
+                sg = self._sg_fixed          # barrier stages: the first stage's row scaling
             if np.any(sg < 1.0):
                 ev.sg = sg
                 lbg, ubg = lbg * sg, ubg * sg
@@ -253,8 +278,10 @@ class Sqp(Backend):
             minimiser, strongly indefinite reduced Hessian, a short gradient-like step): none."""
             return None if step is None or step[3] > delta_big else step
 
+        inertia = "pardiso" if bar is not None else "finsler"
+
         def ass(*a, **k):
-            return bounded(active_set_step(*a, deadline=deadline, **k))
+            return bounded(active_set_step(*a, deadline=deadline, inertia=inertia, **k))
         elastic: OsqpSubproblem | None = None
         normal: NormalStep | None = None      # least-squares normal step (restoration)
         pas_failures = 0                      # consecutive failures of the primal active-set step
@@ -312,7 +339,12 @@ class Sqp(Backend):
         total_qp_iter = 0
         act_prev = None                 # active set of the last step (for the exact step)
         ictl = InertiaControl()         # inertia correction of the exact step
-        err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
+        if bar is not None:
+            bar.clamp(x, g)
+            err, stat, prim, comp = kkt(x, grad - bar.grad(x, g, J), J, g, lam_g + bar.lam_g(), lam_x + bar.lam_x())
+            err = max(err, bar.comp_error(x, g))
+        else:
+            err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
         status, native, message = None, None, ""
         acceptable_count = 0
         it = 0
@@ -355,6 +387,8 @@ class Sqp(Backend):
                 u_qp[:m][~np.isfinite(ubg)] = INF
                 l_qp[m:][~np.isfinite(lbx)] = -INF
                 u_qp[m:][~np.isfinite(ubx)] = INF
+                if bar is not None:
+                    bar.qp_bounds(l_qp, u_qp, m)
                 Ax = A_values(J)
                 Aop = A_pat.matrix.copy()
                 Aop.data = Ax
@@ -488,7 +522,8 @@ class Sqp(Backend):
                             # failure costs up to 400 KKT solves and changes nothing: free-flying
                             # robot, where it never succeeds, runs 2x as many iterations per second)
                             exact = bounded(primal_active_set_step(Hfull, grad, Aop, l_qp, u_qp, start, sol.d, m,
-                                                                   ictl, shift=lm, deadline=deadline))
+                                                                   ictl, shift=lm, deadline=deadline,
+                                                                   inertia=inertia))
                             pas_failures = 0 if exact is not None else pas_failures + 1
                             if int(o["print_level"]) > 1:
                                 print("     primal active-set step:", f"{primal_active_set_step.iterations} iterations"
@@ -570,10 +605,15 @@ class Sqp(Backend):
                     s_lin = s1
                 else:
                     d, y = (sol.d, sol.y) if newton else (sol.d, al_true_y(sol.d, sol.y))
-                d = np.clip(x + d, lbx, ubx) - x
+                if bar is not None:
+                    a_max = bar.step_to_boundary(x, g, J, d)
+                    d = a_max * d
+                else:
+                    a_max = 1.0
+                    d = np.clip(x + d, lbx, ubx) - x
                 if not use_elastic:
                     # the relaxed QP reduces the linearised violation only to that of its step
-                    s_lin = min(violation1(g + J @ d), v1) if relaxed else 0.0
+                    s_lin = min(violation1(g + J @ d), v1) if (relaxed or a_max < 1.0) else 0.0
 
                 # ---- merit / line search -------------------------------------------------------
                 dHd = float(d @ (Preg @ d))
@@ -693,16 +733,24 @@ class Sqp(Backend):
                 lm_used = lm
                 # Levenberg-Marquardt parameter as a trust-region surrogate: grow it after a
                 # short step, shrink it after a full step the merit accepted without correction
-                if step_alpha < 0.5:
+                if bar is not None:
+                    pass                  # no Levenberg-Marquardt term with the barrier (hscale is Sigma's)
+                elif step_alpha < 0.5:
                     lm = min(max(1e-4 * hscale, 4.0 * lm), 1e8 * hscale)
                 elif step_alpha == 1.0:
                     lm = lm / 4.0 if lm > 1e-9 * hscale else 0.0
                 s_vec = x_new - x
                 x_old, grad_old, J_old = x, grad, J
+                if bar is not None:
+                    bar.accept(x, g, J, x_new, g_new)
                 x, f, g = x_new, f_new, g_new
                 self._last_x = x
                 # the QP multipliers are the estimate at the new point whatever the step length
                 # (damping them with alpha keeps stale multipliers in the Hessian after short steps)
+                if bar is not None and a_max < 1.0:
+                    # a step cut to the boundary: the multipliers move as far (IPOPT's alpha_y)
+                    ab = a_max * step_alpha
+                    y = np.concatenate([lam_g + ab * (y[:m] - lam_g), lam_x + ab * (y[m:] - lam_x)])
                 lam_g, lam_x = y[:m].copy(), y[m:].copy()
                 d_prev, y_prev = d.copy(), y.copy()
                 grad, J = ev.derivatives(x)
@@ -712,7 +760,11 @@ class Sqp(Backend):
                     break
                 if Hbfgs is not None:
                     Hbfgs = _damped_bfgs(Hbfgs, s_vec, (grad + J.T @ lam_g) - (grad_old + J_old.T @ lam_g))
-                err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
+                if bar is not None:
+                    err, stat, prim, comp = kkt(x, grad - bar.grad(x, g, J), J, g, lam_g + bar.lam_g(), lam_x + bar.lam_x())
+                    err = max(err, bar.comp_error(x, g))
+                else:
+                    err, stat, prim, comp = kkt(x, grad, J, g, lam_g, lam_x)
                 step = float(np.abs(s_vec).max(initial=0.0))
                 log.append(f"{it:4d} {f * nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step:9.2e} "
                            f"{step_alpha:8.2e} {delta:8.1e} {lm_used:8.1e} {qp_iter:6d} {rho_used:8.1e} {'r' if sol.refined else '-'}{'N' if newton else ''}{' soc' if soc_used else ''}"
