@@ -183,58 +183,48 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
         deltas = control.trials()
     for delta in deltas:
         check_deadline(deadline)
-        # inertia test without an indefinite factorisation: the reduced Hessian of
-        # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
-        # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
         if inertia == "pardiso":
-            res = _pardiso_solve(Hs, hdF, SF, Js, delta, S, K0, rhs, bs, nF, nW, N)
-            if res is None:
+            # the inertia from PARDISO's pivoted LDL^T of the KKT matrix itself
+            z = _pardiso_solve(Hs, hdF, SF, Js, delta, S, nF, nW, N, bs)
+            if z is None:
                 continue
-            z, resid = res
-            sc = 1.0 + np.abs(rhs).max(initial=0.0)
-            if _osqp_qp._DEBUG:
-                print(f"       pdas (pardiso) nF={nF} nW={nW} delta={delta:.1e} resid={resid:.1e}")
-            if resid > 1e-8 * sc:
-                active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
-                sol = "inconsistent"
-                break
-            if fixed_delta is None and delta_floor == 0:
-                control.last = delta if delta > 0 else control.last
-            sol = (z, delta)
-            break
-        Ms = None
-        for gamma in (1.0, 1e4, 1e7):
-            Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
-            if is_positive_definite(Mt):
-                Ms = Mt
-                break
-        if Ms is None:
-            continue
-        # the KKT system with M in place of H has the same d, and y = y' + gamma b_W; its
-        # matrix [M J'; J -dc I] is quasi-definite, so QDLDL factorises it stably
-        dc = 1e-10
-        Kq = sp.bmat([[Ms, Js.T], [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
-        f = ldl_inertia(Kq)
-        if f is None or f[1] != nF or f[2] != nW:
-            continue
-        fs = f[0]
-        z = fs.solve(bs)
-        ok_ref = False
-        for _r in range(10):
-            res = bs - Kq @ z
-            res[nF:] -= dc * z[nF:]
-            if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
-                ok_ref = True
-                break
-            z = z + fs.solve(res)
-        if gmres and not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
-            # ill-conditioned (a large gamma): iterative refinement stalls; GMRES preconditioned
-            # by the same factorisation converges where the plain refinement does not
-            z = _gmres_refine(Kq, dc, nF, fs, bs, z)
-        z[nF:] += gamma * bs[nF:]
-        z = z * S
-        if not np.all(np.isfinite(z)):
-            return "non-finite solution"
+        else:
+            # inertia test without an indefinite factorisation: the reduced Hessian of
+            # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
+            # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
+            Ms = None
+            for gamma in (1.0, 1e4, 1e7):
+                Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
+                if is_positive_definite(Mt):
+                    Ms = Mt
+                    break
+            if Ms is None:
+                continue
+            # the KKT system with M in place of H has the same d, and y = y' + gamma b_W; its
+            # matrix [M J'; J -dc I] is quasi-definite, so QDLDL factorises it stably
+            dc = 1e-10
+            Kq = sp.bmat([[Ms, Js.T], [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
+            f = ldl_inertia(Kq)
+            if f is None or f[1] != nF or f[2] != nW:
+                continue
+            fs = f[0]
+            z = fs.solve(bs)
+            ok_ref = False
+            for _r in range(10):
+                res = bs - Kq @ z
+                res[nF:] -= dc * z[nF:]
+                if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
+                    ok_ref = True
+                    break
+                z = z + fs.solve(res)
+            if gmres and not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
+                # ill-conditioned (a large gamma): iterative refinement stalls; GMRES preconditioned
+                # by the same factorisation converges where the plain refinement does not
+                z = _gmres_refine(Kq, dc, nF, fs, bs, z)
+            z[nF:] += gamma * bs[nF:]
+            z = z * S
+            if not np.all(np.isfinite(z)):
+                return "non-finite solution"
         resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
         sc = 1.0 + np.abs(rhs).max(initial=0.0)
         if _osqp_qp._DEBUG:
@@ -267,9 +257,10 @@ def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control,
     return d, y, delta
 
 
-def _pardiso_solve(Hs, hdF, SF, Js, delta, S, K0, rhs, bs, nF, nW, N):
-    """The scaled KKT system ``[H + delta I, J_W'; J_W, -dc I]`` by PARDISO: ``(z, residual)`` when
-    its inertia is ``(nF, nW, 0)``, else ``None``."""
+def _pardiso_solve(Hs, hdF, SF, Js, delta, S, nF, nW, N, bs):
+    """The scaled KKT system ``[H + delta I, J_W'; J_W, -dc I] z = bs`` by PARDISO: the unscaled
+    solution when the matrix has the inertia ``(nF, nW, 0)`` and the solution is finite, else
+    ``None``."""
     dc = 1e-9
     Kd = sp.bmat([[(Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2)).tocsc(), Js.T],
                   [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
@@ -290,10 +281,7 @@ def _pardiso_solve(Hs, hdF, SF, Js, delta, S, K0, rhs, bs, nF, nW, N):
     else:
         z = _gmres_refine(Kd, dc, nF, f[0], bs, z)
     z = z * S
-    if not np.all(np.isfinite(z)):
-        return None
-    resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
-    return z, resid
+    return z if np.all(np.isfinite(z)) else None
 
 
 def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
