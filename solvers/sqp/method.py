@@ -123,7 +123,7 @@ class Sqp(Backend):
         ``"active-set"`` (default): bounds and inequality rows are QP constraints;
         ``"barrier"``: a primal-dual log barrier on them, one SQP per barrier parameter
         (:mod:`solvers.sqp.barrier`; needs ``pypardiso``).  Measured: free-flying-robot, which
-        the active-set mode does not finish, in 74 iterations (docs/backends.md).
+        the active-set mode does not finish, in 75 iterations (docs/backends.md).
     """
 
     name = "sqp"
