@@ -76,6 +76,34 @@ def test_barrier_mode_solves_the_free_flying_robot():
     assert abs(r.f - ref.f) <= 1e-5 * abs(ref.f)
 
 
+def test_barrier_mode_iteration_limit_keeps_the_last_iterate_and_the_true_objective():
+    _, nlp = library_nlp("brachistochrone")
+    r = Sqp(bounds="barrier", max_iter=2).solve(nlp)
+    assert r.status == "max_iterations", (r.status, r.message)
+    assert r.iterations == 2
+    assert np.all(np.isfinite(r.x)) and not np.allclose(r.x, nlp.x0)
+    # the returned objective is the NLP's, without the barrier term
+    assert r.f == pytest.approx(nlp.functions.f(r.x), rel=1e-12)
+
+
+def test_barrier_mode_nan_from_the_dynamics():
+    """sqrt(x) with x driven negative (tests/test_backend_slsqp_sqp.py): numerical_error, the last
+    finite iterate kept."""
+    import warnings
+
+    from benchmarks.backend_problems import SqrtDrain
+    from transcriptions.lg import LG
+
+    nlp = LG(nodes=20).transcribe(compile_problem(SqrtDrain())).nlp
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = Sqp(bounds="barrier").solve(nlp)
+    assert r.status == "numerical_error", (r.status, r.message)
+    assert "NaN/inf" in r.message
+    assert np.all(np.isfinite(r.x)) and np.isfinite(r.f)
+    assert not np.allclose(r.x, nlp.x0)
+
+
 def test_barrier_mode_through_the_front_end():
     s = ocp.solve("brachistochrone", solver="sqp", bounds="barrier")
     assert s.status == "optimal"

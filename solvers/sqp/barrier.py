@@ -236,7 +236,8 @@ def solve_barrier(sqp, nlp: NLP, progress: ProgressCallback | None, t_start: flo
     lbx, ubx = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
     lbg, ubg = np.asarray(nlp.lbg, float), np.asarray(nlp.ubg, float)
     x_start = _interior_start(np.clip(np.asarray(nlp.x0, float), lbx, ubx), lbx, ubx)
-    _, g_start = _Evaluator(nlp, bool(o["expand"])).fg_raw(x_start)
+    plain = _Evaluator(nlp, bool(o["expand"]))         # f and g without the barrier
+    _, g_start = plain.fg_raw(x_start)
     mu, mu_min = 0.1, tol * 1e-3      # the objective's barrier bias is about (number of bounds) x mu
     x, lam_g, lam_x, z = x_start, nlp.lam_g0, nlp.lam_x0, None
     total, logs, sg_fixed, stages = 0, [], None, 0
@@ -281,6 +282,7 @@ def solve_barrier(sqp, nlp: NLP, progress: ProgressCallback | None, t_start: flo
     elif r.status != "optimal":
         message = f"barrier stage mu = {mu:.1e}: {r.message}"
     stats = dict(r.stats or {}, barrier_stages=stages, mu=mu)
-    return NLPResult(x=x, f=r.f, g=r.g, status=status, message=message, native_status=r.native_status,
+    f, g = plain.fg_raw(x)          # the stage's r.f contains the barrier term
+    return NLPResult(x=x, f=float(f), g=np.asarray(g, float), status=status, message=message, native_status=r.native_status,
                      lam_g=lam_g, lam_x=lam_x, iterations=total, solve_time=time.perf_counter() - t_start,
                      backend=sqp.name, log="\n".join(logs), stats=stats)
