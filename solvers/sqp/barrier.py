@@ -158,9 +158,24 @@ class Barrier:
         return a
 
     def wrap(self, ev):
+        """``ev`` with the barrier in f, its gradient and the Hessian.  g (scaled) and J at the
+        last point are kept, so that the derivatives and the Hessian at an accepted iterate do
+        not evaluate f, g and J again."""
         bar = self
         self.ev = ev
-        state = {}
+        last = {"x": None, "g": None, "J": None, "sg": None}   # sg: the row scaling they carry
+
+        def g_at(x):
+            if last["x"] is None or last["sg"] is not ev.sg or not np.array_equal(last["x"], x):
+                last["x"], last["J"], last["sg"] = x.copy(), None, ev.sg
+                last["g"] = ev.fg(x)[1]
+            return last["g"]
+
+        def J_at(x):
+            g_at(x)
+            if last["J"] is None:
+                last["J"] = ev.derivatives(x)
+            return last["J"]
 
         class W:
             def __getattr__(self, k):
@@ -168,23 +183,21 @@ class Barrier:
 
             def fg(self, x):
                 f, g = ev.fg(x)
+                last["x"], last["g"], last["J"], last["sg"] = x.copy(), g, None, ev.sg
                 return f + bar.value(x, g), g
 
             def fg_raw(self, x):
-                f, g = ev.fg(x)
-                fr, gr = ev.fg_raw(x)
-                return fr + bar.value(x, g), gr
+                f, g = ev.fg_raw(x)
+                gs = g if ev.sg is None else g * ev.sg
+                return f + bar.value(x, gs), g
 
             def derivatives(self, x):
-                gr, J = ev.derivatives(x)
-                _, g = ev.fg(x)
-                state["J"] = J
-                return gr + bar.grad(x, g, J), J
+                gr, J = J_at(x)
+                return gr + bar.grad(x, g_at(x), J), J
 
             def hessian(self, x, lam):
-                _, g = ev.fg(x)
-                lam_eff = lam + bar.lam_g()
-                H = ev.hessian(x, lam_eff)
+                g = g_at(x)
+                H = ev.hessian(x, lam + bar.lam_g())
                 s = bar.slacks(x, g)
                 dg = np.zeros(len(x))
                 np.add.at(dg, bar.L, bar.z[0] / s[0])
@@ -192,8 +205,7 @@ class Barrier:
                 wr = np.zeros(len(bar.lbg0))
                 np.add.at(wr, bar.GL, bar.z[2] / s[2])
                 np.add.at(wr, bar.GU, bar.z[3] / s[3])
-                _, J = ev.derivatives(x)
-                Ji = J[bar.rows]
+                Ji = J_at(x)[1][bar.rows]
                 Hb = (Ji.T @ sp.diags(wr[bar.rows]) @ Ji)
                 return (H + sp.diags(dg) + Hb).tocsc()
         w = W()
