@@ -23,6 +23,7 @@ from .errors import (
 )
 from .io import load_solution
 from .model import ProblemModel, compile_problem
+from .multiphase import Link, MultiPhaseProblem, MultiPhaseSolution, compile_mission
 from .nlp import NLP, STATUSES, NLPResult
 from .problem import FreeTime, Method, OptimalControlProblem, Variable
 from .solution import Solution
@@ -37,4 +38,5 @@ __all__ = [
     "OcpError", "ProblemDefinitionError", "BoundsError", "UnreachableTargetError",
     "EvaluationError", "MethodOptionError", "UnknownNameError", "PluginError", "SolverError",
     "SolutionFileError", "OcpWarning", "UnknownOptionWarning", "PluginWarning",
+    "MultiPhaseProblem", "Link", "MultiPhaseSolution", "compile_mission",
 ]

@@ -21,6 +21,9 @@ from .errors import SolutionFileError
 
 FORMAT = "ocpkit-solution"
 FORMAT_VERSION = 1
+#: a multi-phase solution: the mission's fields and one single-phase record per phase
+MISSION_FORMAT = "ocpkit-multiphase-solution"
+MISSION_FORMAT_VERSION = 1
 
 _ARRAYS = ("t", "state_values", "control_values_colloc", "colloc_index", "parameter_values",
            "x_lo", "x_up", "u_lo", "u_up", "costate_values")
@@ -56,8 +59,21 @@ def _decode(obj: Any) -> Any:
     return obj
 
 
+_MISSION_FIELDS = ("problem_name", "transcription", "solver", "status", "message", "objective_min",
+                   "sense", "parameter_names", "parameter_values", "links", "stats", "log", "extras",
+                   "verification", "transforms")
+
+
 def solution_to_dict(sol) -> dict:
-    """A JSON-ready dictionary of every field of a solution."""
+    """A JSON-ready dictionary of every field of a solution (single- or multi-phase)."""
+    from .multiphase.solution import MultiPhaseSolution
+
+    if isinstance(sol, MultiPhaseSolution):
+        d = {"format": MISSION_FORMAT, "format_version": MISSION_FORMAT_VERSION}
+        for k in _MISSION_FIELDS:
+            d[k] = _encode(getattr(sol, k))
+        d["phases"] = {n: solution_to_dict(s) for n, s in sol.phases.items()}
+        return d
     d = {"format": FORMAT, "format_version": FORMAT_VERSION}
     for k in _ARRAYS + _SCALARS:
         d[k] = _encode(getattr(sol, k))
@@ -71,6 +87,8 @@ def solution_from_dict(d: dict, source: str = "<dict>"):
     """Rebuild a solution from :func:`solution_to_dict` output."""
     from .solution import Segment, Solution
 
+    if isinstance(d, dict) and d.get("format") == MISSION_FORMAT:
+        return _mission_from_dict(d, source)
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         raise SolutionFileError(f"{source} is not an ocpkit solution file (no 'format': {FORMAT!r})")
     ver = d.get("format_version")
@@ -86,6 +104,23 @@ def solution_from_dict(d: dict, source: str = "<dict>"):
     except (KeyError, TypeError, ValueError) as exc:
         raise SolutionFileError(f"{source} is missing or has a malformed field: {exc}") from exc
     return sol
+
+
+def _mission_from_dict(d: dict, source: str):
+    from .multiphase.solution import MultiPhaseSolution
+
+    ver = d.get("format_version")
+    if not isinstance(ver, int) or ver > MISSION_FORMAT_VERSION or ver < 1:
+        raise SolutionFileError(
+            f"{source} has multi-phase format version {ver!r}; this ocpkit reads versions "
+            f"1..{MISSION_FORMAT_VERSION} (upgrade ocpkit to read newer files)")
+    try:
+        kw = {k: _decode(d[k]) for k in _MISSION_FIELDS}
+        phases = {n: solution_from_dict(p, f"{source} (phase {n!r})") for n, p in d["phases"].items()}
+        kw["parameter_values"] = np.asarray(kw["parameter_values"], float)
+        return MultiPhaseSolution(phases=phases, **kw)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise SolutionFileError(f"{source} is missing or has a malformed field: {exc}") from exc
 
 
 def save_solution(sol, path) -> None:
@@ -114,9 +149,10 @@ def load_solution(path, problem=None):
     Parameters
     ----------
     path : str or Path
-    problem : OptimalControlProblem, optional
+    problem : OptimalControlProblem or MultiPhaseProblem, optional
         When given, the solution is linked to it so :meth:`Solution.verify`
-        and :meth:`Solution.hamiltonian` work.
+        and :meth:`Solution.hamiltonian` work.  A multi-phase file gives an
+        :class:`ocp.MultiPhaseSolution`.
 
     Raises
     ------
@@ -140,6 +176,12 @@ def load_solution(path, problem=None):
     sol = solution_from_dict(d, source=repr(str(path)))
     if problem is not None:
         from .model import compile_problem
+        from .multiphase import MultiPhaseProblem, MultiPhaseSolution, compile_mission
 
-        sol.attach(compile_problem(problem))
+        if isinstance(sol, MultiPhaseSolution) != isinstance(problem, MultiPhaseProblem):
+            kind = "a multi-phase" if isinstance(sol, MultiPhaseSolution) else "a single-phase"
+            raise SolutionFileError(
+                f"{str(path)!r} holds {kind} solution, but the problem given is "
+                f"{'not ' if isinstance(sol, MultiPhaseSolution) else ''}a multi-phase problem")
+        sol.attach(compile_mission(problem) if isinstance(problem, MultiPhaseProblem) else compile_problem(problem))
     return sol

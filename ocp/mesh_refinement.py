@@ -348,6 +348,213 @@ def guess_from_solution(sol, tau: np.ndarray) -> dict[str, Any]:
             "parameters": dict(sol.parameters)}
 
 
+def make_options(mesh_tolerance: float, max_mesh_iterations: int | None, mesh_options: dict | None) -> MeshOptions:
+    """The checked :class:`MeshOptions` of a refined solve."""
+    mo = dict(mesh_options or {})
+    if max_mesh_iterations is not None:
+        mo["max_iterations"] = max_mesh_iterations
+    try:
+        opts = MeshOptions(tolerance=mesh_tolerance, **mo)
+    except TypeError as exc:
+        raise MethodOptionError(
+            f"unknown mesh option ({exc}); the mesh options are: "
+            + ", ".join(f for f in MeshOptions.__dataclass_fields__ if f != "tolerance")) from None
+    opts.check()
+    return opts
+
+
+def is_ipopt(solver: Any) -> bool:
+    return solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")
+
+
+def loop_solver_options(solver: Any, given: dict, tolerance: float) -> dict:
+    """IPOPT settings the refinement loop uses unless the caller set them (see the module docstring)."""
+    out: dict[str, Any] = {}
+    if is_ipopt(solver):
+        if "mumps_pivot_order" not in given:
+            # QAMD (quasi-dense rows: the free final time couples every node): measured in
+            # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
+            out["mumps_pivot_order"] = QAMD
+        if "mumps_pivtol" not in given:
+            # less numerical pivoting: at 2000 quadrotor points IPOPT's 1e-6 made the later
+            # iterations ~10x dearer (fill-in), 1e-8 keeps the cost per iteration ~linear
+            # (benchmarks/mesh_scaling.py --pivtol); IPOPT raises it itself when needed
+            out["mumps_pivtol"] = PIVTOL
+        if "tol" not in given:
+            # the estimate cannot see below the NLP's own accuracy: solve 100x tighter than eps
+            out["tol"] = min(1e-8, 1e-2 * float(tolerance))
+    return out
+
+
+def transcription_class(transcription: Any, t_opts: dict, nodes, intervals, mesh):
+    """(class, options, nodes, mesh) of a transcription given by name, class or configured instance."""
+    from . import registry
+
+    if isinstance(transcription, str):
+        return registry.get("transcriptions", transcription), t_opts, nodes, mesh
+    if isinstance(transcription, type):
+        return transcription, t_opts, nodes, mesh
+    tcls = type(transcription)             # a configured instance: its class, options and mesh
+    t_opts = {**transcription.options, **t_opts}
+    if nodes is None and intervals is None and mesh is None:
+        nodes, mesh = list(transcription.degrees), list(np.diff(transcription.boundaries))
+    return tcls, t_opts, nodes, mesh
+
+
+class PhaseMesh:
+    """The mesh of one phase through the refinement loop, and its history.
+
+    The loop alternates :meth:`method` (the transcription arguments of the next
+    solve), :meth:`observe` (the solution on that mesh: optimised mesh points,
+    interval errors, a history entry) and :meth:`step` (the next mesh: a
+    polishing solve, a refined mesh, or converged).  One object serves a
+    single-phase solve; a multi-phase solve keeps one per phase.
+    """
+
+    def __init__(self, tcls, t_opts: dict, nodes, intervals, mesh, opts: MeshOptions, name: str = ""):
+        if nodes is None and intervals is None and mesh is None:
+            nodes, intervals = DEFAULT_INITIAL_NODES, DEFAULT_INITIAL_INTERVALS
+        start = tcls(nodes=nodes if nodes is not None else max(DEFAULT_INITIAL_NODES, opts.min_degree),
+                     intervals=intervals or 1, mesh=mesh, **t_opts)
+        self.name = name
+        self.tcls, self.t_opts, self.opts = tcls, dict(t_opts), opts
+        self.boundaries = np.asarray(start.boundaries, float)
+        self.degrees = [int(d) for d in start.degrees]
+        self.history: list[dict[str, Any]] = []
+        self.errors = np.zeros(0)
+        self.free: list[int] = []                       # free mesh points (boundary ids)
+        self.fixed: dict[int, dict[int, float]] = {}    # controls fixed on known bang arcs
+        self.use_free = opts.scheme == "switch" and opts.free_switches
+        self.polish = False                             # this solve re-checks a converged free/fixed mesh
+        self.guess: dict | None = None                  # warm start of the next solve
+        self.multipliers = None                         # multiplier data of the next solve's warm start
+
+    def method(self) -> tuple[list[int], list[float], dict]:
+        """``(nodes, mesh, transcription_options)`` of the next solve."""
+        t_opts = dict(self.t_opts)
+        if self.free or self.fixed:
+            t_opts.update(free_boundaries=list(self.free), fixed_controls=self.fixed,
+                          min_boundary_gap=self.opts.min_switch_gap)
+        return list(self.degrees), list(np.diff(self.boundaries)), t_opts
+
+    def observe(self, sol, it: int, wall: float, extra: dict | None = None) -> None:
+        """Record the solution on the current mesh (errors, optimised mesh points, history)."""
+        if self.free and sol.success:            # the optimised mesh points
+            tb = np.r_[[sg.t_start for sg in sol.segments], sol.segments[-1].t_end]
+            self.boundaries = -1.0 + 2.0 * (tb - sol.t0) / (sol.tf - sol.t0)
+            self.boundaries[0], self.boundaries[-1] = -1.0, 1.0
+        self.errors = interval_errors(sol, extra_points=self.opts.extra_points) if sol.success else \
+            np.full(len(self.degrees), math.nan)
+        errors, boundaries, degrees = self.errors, self.boundaries, self.degrees
+        t_bounds = sol.t0 + (sol.tf - sol.t0) * (boundaries + 1.0) * 0.5
+        entry = {
+            "iteration": it, "intervals": len(degrees), "degrees": list(degrees),
+            "boundaries": [float(x) for x in boundaries], "time_boundaries": [float(x) for x in t_bounds],
+            "errors": [float(e) for e in errors], "max_error": float(np.max(errors)) if errors.size else math.nan,
+            "nodes": int(sum(degrees)), "n_variables": int(sol.stats.get("n_variables", 0)),
+            "n_constraints": int(sol.stats.get("n_constraints", 0)),
+            "nlp_iterations": int(sol.stats.get("iterations", 0)),
+            "build_time_s": float(sol.stats.get("build_time_s", math.nan)),
+            "solve_time_s": float(sol.stats.get("solve_time_s", math.nan)),
+            "wall_time_s": float(wall), "status": sol.status,
+            "objective": float(sol.objective), "final_time": float(sol.tf),
+            "warm_start": bool(it > 0 and self.opts.warm_start), "tolerance": float(self.opts.tolerance),
+            "free_boundaries": list(self.free), "fixed_controls": {str(k): {str(i): v for i, v in d.items()}
+                                                                   for k, d in self.fixed.items()},
+            "polish": bool(self.polish),
+        }
+        entry.update(extra or {})
+        self.history.append(entry)
+
+    @property
+    def met(self) -> bool:
+        """Whether every interval of the last observed mesh meets the tolerance."""
+        return bool(np.all(self.errors <= self.opts.tolerance))
+
+    def step(self, sol) -> str:
+        """The next mesh after :meth:`observe`: ``"converged"``, ``"polish"``, ``"refine"`` or a stop reason.
+
+        ``"polish"``: the tolerance is met with controls fixed on detected bang
+        arcs, so the same (optimised) mesh is solved once more with every control
+        free to confirm the structure.  A stop reason (``max_intervals``,
+        ``max_nodes``) leaves the mesh unchanged.
+        """
+        opts = self.opts
+        self.guess = None
+        self.multipliers = None
+        if self.met:
+            if self.fixed and not self.polish:
+                self.polish, self.free, self.fixed = True, [], {}
+                if opts.warm_start:
+                    self.guess = guess_from_solution(sol, _scheme_points(self.tcls, self.t_opts, self.degrees,
+                                                                         self.boundaries))
+                return "polish"
+            self.polish = False
+            return "converged"
+        if self.polish:            # the check with free controls failed: go on without fixed structure
+            self.use_free = False
+        self.polish = False
+        h = self.history[-1]
+        if opts.scheme == "switch":
+            new_b, new_d, actions, found, infos = _switch_step(sol, self.boundaries, self.degrees, self.errors,
+                                                               opts, set(self.free))
+            h["actions"], h["switch_times"] = actions, found
+            if self.use_free:
+                from .switch_detection import plan_free_switches
+
+                free, fixed = plan_free_switches(new_b, infos, sol, opts)
+            else:
+                free, fixed = [], {}
+        else:
+            new_b, new_d = ph_update(self.boundaries, self.degrees, self.errors, opts)
+            free, fixed = [], {}
+        if len(new_d) > opts.max_intervals:
+            return f"max_intervals ({opts.max_intervals}) would be exceeded"
+        if sum(new_d) > opts.max_nodes:
+            return f"max_nodes ({opts.max_nodes}) would be exceeded"
+        self.free, self.fixed = free, fixed
+        if opts.warm_start:
+            self.guess = guess_from_solution(sol, _scheme_points(self.tcls, self.t_opts, new_d, new_b))
+            data = getattr(sol, "_multiplier_data", None)
+            if opts.warm_start_multipliers and data is not None:
+                self.multipliers = data
+        self.boundaries, self.degrees = new_b, new_d
+        return "refine"
+
+    def hold(self, sol) -> None:
+        """Keep the mesh for the next solve (another phase refines), warm-started from ``sol``."""
+        self.guess = guess_from_solution(sol, _scheme_points(self.tcls, self.t_opts, self.degrees,
+                                                             self.boundaries)) if self.opts.warm_start else None
+        data = getattr(sol, "_multiplier_data", None)
+        self.multipliers = data if (self.opts.warm_start and self.opts.warm_start_multipliers) else None
+
+
+def finish_refined(sol, errors, history, converged: bool, stop_reason: str, opts: MeshOptions,
+                   total: float, name: str) -> None:
+    """The refinement's records on the returned solution, and the warning when it did not converge."""
+    sol.extras["mesh_errors"] = np.asarray(errors, float)
+    sol.extras["mesh_history"] = history
+    sol.stats.update({
+        "mesh_max_error": float(np.max(errors)) if len(errors) else math.nan,
+        "mesh_regularization": float(opts.regularization),
+        "mesh_iterations": len(history), "mesh_converged": bool(converged),
+        "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
+        "mesh_total_iterations": int(sum(h["nlp_iterations"] for h in history)),
+        "mesh_total_time_s": float(total), "wall_time_s": float(total),
+        "mesh_options": str(opts.__dict__),
+    })
+    if not converged:
+        sol.message = (f"{sol.message}; mesh refinement NOT converged: max interval error "
+                       f"{sol.stats['mesh_max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
+        warnings.warn(
+            f"mesh refinement of {name!r} stopped after {len(history)} mesh iteration(s) "
+            f"({stop_reason}) with max interval error {sol.stats['mesh_max_error']:.3g} > mesh_tolerance "
+            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_nodes / max_time_s / "
+            "max_degree or loosen the tolerance",
+            OcpWarning, stacklevel=4,
+        )
+
+
 def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
                   solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
                   options: dict | None = None, transcription_options: dict | None = None,
@@ -371,21 +578,10 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         ``mesh_iterations``, ``mesh_converged``, ``mesh_total_iterations``,
         ``mesh_total_time_s``.
     """
-    from . import registry
     from .solve import resolve_problem, solve
 
     t_start = time.perf_counter()
-    mo = dict(mesh_options or {})
-    if max_mesh_iterations is not None:
-        mo["max_iterations"] = max_mesh_iterations
-    try:
-        opts = MeshOptions(tolerance=mesh_tolerance, **mo)
-    except TypeError as exc:
-        raise MethodOptionError(
-            f"unknown mesh option ({exc}); the mesh options are: "
-            + ", ".join(f for f in MeshOptions.__dataclass_fields__ if f != "tolerance")) from None
-    opts.check()
-
+    opts = make_options(mesh_tolerance, max_mesh_iterations, mesh_options)
     user_problem = resolve_problem(problem)
     if opts.regularization > 0:
         user_problem = regularized_problem(user_problem, opts.regularization)
@@ -400,87 +596,29 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         solver = dm.solver if dm is not None else "ipopt"
     solver_options = dict(solver_options)
     given = {**(options or {}), **solver_options}
-    is_ipopt = solver == "ipopt" or (isinstance(solver, type) and getattr(solver, "name", None) == "ipopt")
-    if is_ipopt:
-        if "mumps_pivot_order" not in given:
-            # QAMD (quasi-dense rows: the free final time couples every node): measured in
-            # benchmarks/mesh_scaling.py, the KKT factorisation then grows more slowly with the mesh
-            solver_options["mumps_pivot_order"] = QAMD
-        if "mumps_pivtol" not in given:
-            # less numerical pivoting: at 2000 quadrotor points IPOPT's 1e-6 made the later
-            # iterations ~10x dearer (fill-in), 1e-8 keeps the cost per iteration ~linear
-            # (benchmarks/mesh_scaling.py --pivtol); IPOPT raises it itself when needed
-            solver_options["mumps_pivtol"] = PIVTOL
-        if "tol" not in given:
-            # the estimate cannot see below the NLP's own accuracy: solve 100x tighter than eps
-            solver_options["tol"] = min(1e-8, 1e-2 * float(mesh_tolerance))
-    t_opts = dict(transcription_options or {})
-    if isinstance(transcription, str):
-        tcls = registry.get("transcriptions", transcription)
-    elif isinstance(transcription, type):
-        tcls = transcription
-    else:   # a configured instance: its class, options and mesh
-        tcls = type(transcription)
-        t_opts = {**transcription.options, **t_opts}
-        if nodes is None and intervals is None and mesh is None:
-            nodes, mesh = list(transcription.degrees), list(np.diff(transcription.boundaries))
-    if nodes is None and intervals is None and mesh is None:
-        nodes, intervals = DEFAULT_INITIAL_NODES, DEFAULT_INITIAL_INTERVALS
-    start = tcls(nodes=nodes if nodes is not None else max(DEFAULT_INITIAL_NODES, opts.min_degree),
-                 intervals=intervals or 1, mesh=mesh, **t_opts)
-    boundaries = np.asarray(start.boundaries, float)
-    degrees = [int(d) for d in start.degrees]
+    solver_options.update(loop_solver_options(solver, given, mesh_tolerance))
+    tcls, t_opts, nodes, mesh = transcription_class(transcription, dict(transcription_options or {}),
+                                                    nodes, intervals, mesh)
+    pm = PhaseMesh(tcls, t_opts, nodes, intervals, mesh, opts)
 
-    history: list[dict[str, Any]] = []
     sol = None
-    errors = np.zeros(0)
     converged = False
     stop_reason = "max_mesh_iterations"
     current_guess = guess
     last_ok = None                             # (solution, errors, iteration) of the last NLP solved
-    free: list[int] = []                       # free mesh points (boundary ids) of the current mesh
-    fixed: dict[int, dict[int, float]] = {}    # controls fixed on known bang arcs
-    use_free = opts.scheme == "switch" and opts.free_switches
-    polish = False                             # this solve re-checks a converged free/fixed mesh
     for it in range(opts.max_iterations):
         t_it = time.perf_counter()
-        t_opts_it = dict(t_opts)
-        if free or fixed:
-            t_opts_it.update(free_boundaries=list(free), fixed_controls=fixed,
-                             min_boundary_gap=opts.min_switch_gap)
         so_it = dict(solver_options)
-        if is_ipopt and "max_wall_time" not in given:
+        if is_ipopt(solver) and "max_wall_time" not in given:
             # the wall-time cap also bounds the NLP solve itself
             so_it["max_wall_time"] = max(1.0, opts.max_time_s - (time.perf_counter() - t_start))
-        sol_it = solve(user_problem, transcription=tcls, nodes=list(degrees), solver=solver,
-                       mesh=list(np.diff(boundaries)), options=options, transcription_options=t_opts_it,
+        degrees, mesh_it, t_opts_it = pm.method()
+        sol_it = solve(user_problem, transcription=tcls, nodes=degrees, solver=solver,
+                       mesh=mesh_it, options=options, transcription_options=t_opts_it,
                        transforms=transforms, guess=current_guess, progress=progress, verify=False,
                        **so_it)
-        if free and sol_it.success:            # the optimised mesh points
-            tb = np.r_[[sg.t_start for sg in sol_it.segments], sol_it.segments[-1].t_end]
-            boundaries = -1.0 + 2.0 * (tb - sol_it.t0) / (sol_it.tf - sol_it.t0)
-            boundaries[0], boundaries[-1] = -1.0, 1.0
-        errors = interval_errors(sol_it, extra_points=opts.extra_points) if sol_it.success else \
-            np.full(len(degrees), math.nan)
-        wall = time.perf_counter() - t_it
-        t_bounds = sol_it.t0 + (sol_it.tf - sol_it.t0) * (boundaries + 1.0) * 0.5
-        history.append({
-            "iteration": it, "intervals": len(degrees), "degrees": list(degrees),
-            "boundaries": [float(x) for x in boundaries], "time_boundaries": [float(x) for x in t_bounds],
-            "errors": [float(e) for e in errors], "max_error": float(np.max(errors)) if errors.size else math.nan,
-            "nodes": int(sum(degrees)), "n_variables": int(sol_it.stats.get("n_variables", 0)),
-            "n_constraints": int(sol_it.stats.get("n_constraints", 0)),
-            "nlp_iterations": int(sol_it.stats.get("iterations", 0)),
-            "build_time_s": float(sol_it.stats.get("build_time_s", math.nan)),
-            "solve_time_s": float(sol_it.stats.get("solve_time_s", math.nan)),
-            "wall_time_s": float(wall), "status": sol_it.status,
-            "objective": float(sol_it.objective), "final_time": float(sol_it.tf),
-            "warm_start": bool(it > 0 and opts.warm_start), "tolerance": float(opts.tolerance),
-            "free_boundaries": list(free), "fixed_controls": {str(k): {str(i): v for i, v in d.items()}
-                                                              for k, d in fixed.items()},
-            "polish": bool(polish),
-        })
-        h = history[-1]
+        pm.observe(sol_it, it, time.perf_counter() - t_it)
+        h = pm.history[-1]
         _log.info("mesh iteration %d: %d intervals, %d nodes, max error %.3e, tf %.8g, %d NLP iterations, "
                   "%.2f s (%s)", it, h["intervals"], h["nodes"], h["max_error"], h["final_time"],
                   h["nlp_iterations"], h["wall_time_s"], h["status"])
@@ -488,79 +626,35 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
         if not sol_it.success:
             stop_reason = f"NLP status {sol_it.status}"
             break
-        last_ok = (sol_it, errors, it)
-        if np.all(errors <= opts.tolerance):
-            if fixed and not polish:
-                # the tolerance is met with controls fixed on the detected bang arcs: solve once more
-                # on the same (optimised) mesh with every control free to confirm the structure
-                polish, free, fixed = True, [], {}
-                if opts.warm_start:
-                    current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, degrees, boundaries))
-                continue
+        last_ok = (sol_it, pm.errors, it)
+        if pm.met or it < opts.max_iterations - 1:
+            if not pm.met and time.perf_counter() - t_start > opts.max_time_s:
+                stop_reason = f"max_time_s ({opts.max_time_s:g} s) exceeded"
+                break
+            state = pm.step(sol_it)
+        else:
+            break
+        if state == "converged":
             converged, stop_reason = True, "tolerance met"
             break
-        if polish:            # the check with free controls failed: go on without fixed structure
-            use_free = False
-        polish = False
-        if it == opts.max_iterations - 1:
+        if state not in ("polish", "refine"):
+            stop_reason = state
             break
-        if time.perf_counter() - t_start > opts.max_time_s:
-            stop_reason = f"max_time_s ({opts.max_time_s:g} s) exceeded"
-            break
-        if opts.scheme == "switch":
-            new_b, new_d, actions, found, infos = _switch_step(sol_it, boundaries, degrees, errors, opts,
-                                                               set(free))
-            h["actions"], h["switch_times"] = actions, found
-            if use_free:
-                from .switch_detection import plan_free_switches
-
-                free, fixed = plan_free_switches(new_b, infos, sol_it, opts)
-            else:
-                free, fixed = [], {}
-        else:
-            new_b, new_d = ph_update(boundaries, degrees, errors, opts)
-        if len(new_d) > opts.max_intervals:
-            stop_reason = f"max_intervals ({opts.max_intervals}) would be exceeded"
-            break
-        if sum(new_d) > opts.max_nodes:
-            stop_reason = f"max_nodes ({opts.max_nodes}) would be exceeded"
-            break
-        if opts.warm_start:
-            current_guess = guess_from_solution(sol_it, _scheme_points(tcls, t_opts, new_d, new_b))
-            data = getattr(sol_it, "_multiplier_data", None)
-            if opts.warm_start_multipliers and not transforms and data is not None:
-                current_guess["multipliers"] = data
-                if is_ipopt and "warm_start" not in given:
-                    solver_options["warm_start"] = True
-        boundaries, degrees = new_b, new_d
+        if pm.guess is not None:           # without warm starts the caller's guess stays
+            current_guess = pm.guess
+        if pm.multipliers is not None and not transforms:
+            current_guess["multipliers"] = pm.multipliers
+            if is_ipopt(solver) and "warm_start" not in given:
+                solver_options["warm_start"] = True
 
     assert sol is not None
-    if not sol.success and last_ok is not None and last_ok[2] < len(history) - 1:
+    errors = pm.errors
+    if not sol.success and last_ok is not None and last_ok[2] < len(pm.history) - 1:
         # the last NLP failed (e.g. stopped by the wall-time cap): return the last solved mesh
         sol, errors, it_ok = last_ok
         stop_reason += f"; returned the solution of mesh iteration {it_ok}"
-    total = time.perf_counter() - t_start
-    sol.extras["mesh_errors"] = np.asarray(errors, float)
-    sol.extras["mesh_history"] = history
-    sol.stats.update({
-        "mesh_max_error": float(np.max(errors)) if len(errors) else math.nan,
-        "mesh_regularization": float(opts.regularization),
-        "mesh_iterations": len(history), "mesh_converged": bool(converged),
-        "mesh_tolerance": float(opts.tolerance), "mesh_stop_reason": stop_reason,
-        "mesh_total_iterations": int(sum(h["nlp_iterations"] for h in history)),
-        "mesh_total_time_s": float(total), "wall_time_s": float(total),
-        "mesh_options": str(opts.__dict__),
-    })
-    if not converged:
-        sol.message = (f"{sol.message}; mesh refinement NOT converged: max interval error "
-                       f"{sol.stats['mesh_max_error']:.3g} > mesh_tolerance {opts.tolerance:g} ({stop_reason})")
-        warnings.warn(
-            f"mesh refinement of {user_problem.name!r} stopped after {len(history)} mesh iteration(s) "
-            f"({stop_reason}) with max interval error {sol.stats['mesh_max_error']:.3g} > mesh_tolerance "
-            f"{opts.tolerance:g}; raise max_mesh_iterations / max_intervals / max_nodes / max_time_s / "
-            "max_degree or loosen the tolerance",
-            OcpWarning, stacklevel=3,
-        )
+    finish_refined(sol, errors, pm.history, converged, stop_reason, opts, time.perf_counter() - t_start,
+                   user_problem.name)
     if verify and sol.success:
         sol.verify()
     return sol

@@ -387,7 +387,7 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
     i1, v1 = _fixed_values(problem, "final", xs, x_lo, x_up)
     t0 = _time_spec(problem, "t0")
     tf = _time_spec(problem, "tf")
-    if t0.upper >= tf.upper or (not t0.free and not tf.free and tf.fixed <= t0.fixed):
+    if t0.lower >= tf.upper or (not t0.free and not tf.free and tf.fixed <= t0.fixed):
         raise BoundsError(
             f"{where}: the final time (at most {tf.upper:g}) must be able to exceed the initial "
             f"time (at least {t0.lower:g}); check t0 and tf"

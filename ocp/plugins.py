@@ -484,7 +484,7 @@ def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
 
     Transcriptions, solvers and transforms must be classes or instances with
     the kind's main method; problems must be :class:`ocp.OptimalControlProblem`
-    subclasses (or instances).
+    or :class:`ocp.MultiPhaseProblem` subclasses (or instances).
 
     Parameters
     ----------
@@ -503,10 +503,12 @@ def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
     who = label or origin(obj, kind)
     if kind == "problems":
         cls = obj if isinstance(obj, type) else type(obj)
+        from .multiphase.problem import MultiPhaseProblem
         from .problem import OptimalControlProblem
 
-        if not issubclass(cls, OptimalControlProblem):
-            raise PluginError(f"{who} is not an ocp.OptimalControlProblem subclass; it is {_describe_type(obj)}")
+        if not issubclass(cls, (OptimalControlProblem, MultiPhaseProblem)):
+            raise PluginError(f"{who} is not an ocp.OptimalControlProblem (or ocp.MultiPhaseProblem) "
+                              f"subclass; it is {_describe_type(obj)}")
         return
     method, what = _KIND_CONTRACT[kind]
     if not callable(getattr(obj, method, None)):
@@ -538,9 +540,12 @@ def check_problem(problem: Any) -> None:
     ------
     PluginError
     """
+    from .multiphase.problem import MultiPhaseProblem
     from .problem import OptimalControlProblem
 
     cls = problem if isinstance(problem, type) else type(problem)
+    if isinstance(cls, type) and issubclass(cls, MultiPhaseProblem):
+        return                      # its phases are checked by ocp.compile_mission
     if not (isinstance(cls, type) and issubclass(cls, OptimalControlProblem)):
         raise PluginError(f"{origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass; "
                           f"it is {_describe_type(problem)}")

@@ -53,6 +53,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "cart-pole": "problems.cart_pole:CartPole",
         "moon-lander": "problems.moon_lander:MoonLander",
         "catalyst-mixing": "problems.catalyst_mixing:CatalystMixing",
+        "miser3": "problems.miser3:Miser3",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",

@@ -16,23 +16,31 @@ from .progress import GuardedProgress, interrupted_result
 from .problem import OptimalControlProblem
 
 
-def resolve_problem(problem: Any, **settings: Any) -> OptimalControlProblem:
-    """A problem instance from an instance, a class or a registry name (+ settings)."""
+def resolve_problem(problem: Any, **settings: Any):
+    """A problem instance from an instance, a class or a registry name (+ settings).
+
+    Returns an :class:`OptimalControlProblem` or an :class:`ocp.MultiPhaseProblem`.
+    """
+    from .multiphase.problem import MultiPhaseProblem
+
+    kinds = (OptimalControlProblem, MultiPhaseProblem)
     if isinstance(problem, str):
         problem = registry.get("problems", problem)
     if isinstance(problem, type):
-        if not issubclass(problem, OptimalControlProblem):
+        if not issubclass(problem, kinds):
             raise ProblemDefinitionError(
-                f"{plugins.origin(problem, 'problems')} is not an ocp.OptimalControlProblem subclass")
+                f"{plugins.origin(problem, 'problems')} is not an ocp.OptimalControlProblem "
+                "(or ocp.MultiPhaseProblem) subclass")
         try:
             problem = problem(**settings)
         except TypeError as exc:
             raise ProblemDefinitionError(f"cannot create problem {problem.__name__}: {exc}") from exc
     elif settings:
         raise ProblemDefinitionError("settings can only be given with a problem name or class")
-    if not isinstance(problem, OptimalControlProblem):
+    if not isinstance(problem, kinds):
         raise ProblemDefinitionError(
-            f"expected an ocp.OptimalControlProblem (instance, class or name), got {type(problem).__name__}"
+            f"expected an ocp.OptimalControlProblem or ocp.MultiPhaseProblem (instance, class or name), "
+            f"got {type(problem).__name__}"
         )
     return problem
 
@@ -154,29 +162,30 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     -------
     Solution
     """
+    t_start = time.perf_counter()
+    user_problem = resolve_problem(problem)
+    if _is_mission(user_problem):
+        from .multiphase.solve import solve_mission
+
+        return solve_mission(user_problem, transcription=transcription, nodes=nodes, solver=solver,
+                             intervals=intervals, mesh=mesh, options=options,
+                             transcription_options=transcription_options, transforms=transforms,
+                             guess=guess, progress=progress, verify=verify,
+                             mesh_tolerance=mesh_tolerance, max_mesh_iterations=max_mesh_iterations,
+                             mesh_options=mesh_options, **solver_options)
     if mesh_tolerance is not None or max_mesh_iterations is not None or mesh_options:
         from .mesh_refinement import solve_refined
 
-        return solve_refined(problem, transcription, nodes, solver, intervals, mesh, options,
+        return solve_refined(user_problem, transcription, nodes, solver, intervals, mesh, options,
                              transcription_options, transforms, guess, progress, verify,
                              mesh_tolerance=1e-6 if mesh_tolerance is None else mesh_tolerance,
                              max_mesh_iterations=max_mesh_iterations, mesh_options=mesh_options,
                              **solver_options)
-    t_start = time.perf_counter()
-    user_problem = resolve_problem(problem)
-    dm = getattr(user_problem, "default_method", None)
-    if transcription is None:
-        transcription = dm.transcription if dm is not None else "lg"
-        if dm is not None and nodes is None and intervals is None and mesh is None:
-            nodes, intervals = dm.nodes, dm.intervals
-            mesh = getattr(dm, "mesh", None)
-            merged = dict(dm.options)
-            merged.update(options or {})
-            options = merged
+    transcription, nodes, intervals, mesh, options = default_method(
+        user_problem, transcription, nodes, intervals, mesh, options)
     if solver is None:
+        dm = getattr(user_problem, "default_method", None)
         solver = dm.solver if dm is not None else "ipopt"
-    _check_int("nodes", nodes, 1)
-    _check_int("intervals", intervals, 1)
     solver_opts = dict(options or {})
     solver_opts.update(solver_options)
 
@@ -186,26 +195,73 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     plugins.check_transcription(tr)
     plugins.check_backend(backend)
 
-    prob = user_problem
+    prob, inverse = apply_transforms(chain, user_problem)
+    tp = transcribe(tr, prob, guess, inverse)
+    result = run(backend, tp.nlp, progress)
+    sol = tp.solution(result, wall_time=time.perf_counter() - t_start)
+    sol = finish(sol, tr, backend, inverse, user_problem)
+    if verify:
+        sol.verify()
+    return sol
+
+
+def _is_mission(problem: Any) -> bool:
+    from .multiphase.problem import MultiPhaseProblem
+
+    return isinstance(problem, MultiPhaseProblem)
+
+
+def default_method(problem: Any, transcription: Any, nodes: Any, intervals: Any, mesh: Any,
+                   options: dict | None):
+    """The transcription, mesh and options of a solve, with the problem's recommended method
+    (``problem.default_method``) filling what the caller left out; nodes/intervals checked."""
+    dm = getattr(problem, "default_method", None)
+    if transcription is None:
+        transcription = dm.transcription if dm is not None else "lg"
+        if dm is not None and nodes is None and intervals is None and mesh is None:
+            nodes, intervals = dm.nodes, dm.intervals
+            mesh = getattr(dm, "mesh", None)
+            merged = dict(dm.options)
+            merged.update(options or {})
+            options = merged
+    _check_int("nodes", nodes, 1)
+    _check_int("intervals", intervals, 1)
+    return transcription, nodes, intervals, mesh, options
+
+
+def apply_transforms(chain: Sequence[Any], problem: OptimalControlProblem):
+    """``problem`` through the transforms of ``chain`` in order: (new problem, inverse data)."""
     inverse = []
     for t in chain:
-        prob, data = plugins.apply_transform(t, prob)
+        problem, data = plugins.apply_transform(t, problem)
         inverse.append((t, data))
+    return problem, inverse
 
-    model = compile_problem(prob)
+
+def transcribe(tr: Any, problem: OptimalControlProblem, guess: dict | None, inverse: list):
+    """Compile (validate) ``problem`` and transcribe it; multipliers of ``guess`` warm-start it."""
+    model = compile_problem(problem)
     tp = plugins.transcribe(tr, model, guess)
     if guess and guess.get("multipliers") is not None and not inverse:
         _warm_multipliers(tp, guess["multipliers"])
+    return tp
+
+
+def run(backend: Any, nlp: Any, progress: Callable | None):
+    """Solve ``nlp`` with ``backend`` (its declared capabilities checked first), the progress
+    callback guarded and an interruption turned into a status."""
     if callable(getattr(backend, "check", None)):
-        backend.check(tp.nlp)          # declared capabilities against this NLP, before solving
+        backend.check(nlp)          # declared capabilities against this NLP, before solving
     guard = GuardedProgress(progress)
     try:
-        result = plugins.run_backend(backend, tp.nlp, guard if progress is not None else None)
+        result = plugins.run_backend(backend, nlp, guard if progress is not None else None)
     except KeyboardInterrupt:
-        result = interrupted_result(tp.nlp, getattr(backend, "name", "backend"), guard)
-    result = guard.finish(result)
-    wall = time.perf_counter() - t_start
-    sol = tp.solution(result, wall_time=wall)
+        result = interrupted_result(nlp, getattr(backend, "name", "backend"), guard)
+    return guard.finish(result)
+
+
+def finish(sol, tr: Any, backend: Any, inverse: list, user_problem: OptimalControlProblem):
+    """The solution of the user's problem: method records, transforms inverted, model attached."""
     sol.stats["transcription_options"] = str(tr.describe())
     sol.stats["solver_options"] = str(backend.describe())
     if not getattr(backend, "returns_multipliers", True):
@@ -214,8 +270,6 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         sol = plugins.invert_transform(t, sol, data)
     if inverse:
         sol.attach(compile_problem(user_problem))
-    if verify:
-        sol.verify()
     return sol
 
 

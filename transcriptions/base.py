@@ -512,6 +512,24 @@ class TranscribedProblem:
     quadrature: np.ndarray
     build_time: float
 
+    def endpoints(self) -> dict[str, Any]:
+        """Where the phase ends sit in the decision vector (for multi-phase composition).
+
+        Returns
+        -------
+        dict
+            ``"t0"``, ``"tf"``: an index into ``nlp.x`` or the fixed time (a float);
+            ``"x0"``, ``"xf"`` (nx,) and ``"p"`` (np,): index arrays.  The physical
+            value of an index ``i`` is ``x[i] * nlp.x_scale[i]``.
+        """
+        lay, model = self.layout, self.model
+        return {
+            "t0": lay.t0_index if lay.t0_index is not None else float(model.t0.fixed),
+            "tf": lay.tf_index if lay.tf_index is not None else float(model.tf.fixed),
+            "x0": np.asarray(lay.x_index[:, 0], int), "xf": np.asarray(lay.x_index[:, -1], int),
+            "p": np.asarray(lay.p_index, int),
+        }
+
     def solution(self, result, wall_time: float | None = None):
         """The :class:`ocp.Solution` of an :class:`ocp.nlp.NLPResult`."""
         from ocp.solution import Solution, Segment

@@ -43,6 +43,11 @@ class Transform:
     """
 
     name: str = "transform"
+    #: which phases of a multi-phase problem the transform applies to: ``"each"`` (every
+    #: phase it accepts), ``"last"`` (the last phase only), or ``None`` (it cannot apply to a
+    #: phase of a mission; the message says why: ``multiphase_reason``)
+    multiphase: str | None = "each"
+    multiphase_reason: str = ""
 
     def accepts(self, problem: OptimalControlProblem) -> bool:
         """Whether :meth:`apply` can transform ``problem``."""
@@ -132,6 +137,17 @@ class DerivedProblem(OptimalControlProblem):
     def base_p(self, p):
         """The base problem's static parameters (the first entries of ``p``)."""
         return p[0:self.n_base_parameters]
+
+    def ends_of_base(self, t0, x0, tf, xf, p):
+        """The base problem's ends ``(t0, x0, tf, xf, p)`` as expressions of this problem's.
+
+        Multi-phase links, events and mission objectives are written on the
+        user's phases; this maps a transformed phase's ends back to them.  The
+        default keeps the times, the base's states (the first entries) and its
+        parameters; a transform that changes the time axis or the states overrides it.
+        """
+        nx = len(self.base.states)
+        return t0, x0[0:nx], tf, xf[0:nx], self.base_p(p)
 
     def dynamics(self, x, u, t, p):
         return self.base.dynamics(x, u, t, self.base_p(p))

@@ -246,6 +246,7 @@ class TerminalConstraintConversion(Transform):
     """
 
     name = "terminal-conversion"
+    multiphase = "last"    # the mission's terminal constraints are those of its last phase
 
     def __init__(self, threshold: float = 0.1, weights: Mapping[str, float] | None = None,
                  scale: float = 1.0, states: Sequence[str] | None = None):
@@ -330,6 +331,10 @@ class ExactPenaltyConversion(Transform):
     """
 
     name = "exact-penalty"
+    multiphase = None
+    multiphase_reason = ("it solves the problem it converts once on its own to read the terminal "
+                         "multipliers, and a mission's last phase alone is not the mission; apply "
+                         "'terminal-conversion' with weights=... instead")
 
     def __init__(self, factor: float = 2.0, threshold: float = 0.1, states: Sequence[str] | None = None,
                  min_weight: float = 1e-3, solve_options: Mapping[str, Any] | None = None,

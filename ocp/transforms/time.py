@@ -57,6 +57,10 @@ class NormalisedTimeProblem(DerivedProblem):
         TF = p[k + (1 if self.free_t0 else 0)] if self.free_tf else self.tf_fixed
         return T0, TF
 
+    def ends_of_base(self, s0, x0, s1, xf, p):
+        T0, TF = self.times(p)
+        return T0, x0, TF, xf, self.base_p(p)
+
     def _t(self, s, p):
         T0, TF = self.times(p)
         return T0 + (TF - T0) * s, TF - T0

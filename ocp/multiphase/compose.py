@@ -1,0 +1,292 @@
+"""The composition of single-phase NLP blocks into one backend-neutral NLP.
+
+Each phase is transcribed as a single-phase problem into its own block (an
+:class:`ocp.NLP` in its own scaled variables).  :func:`compose` stacks the
+blocks' variables into one decision vector, calls each block's objective and
+constraints on its slice, and adds the mission's rows:
+
+* link rows ``x_b(t0_b) - x_a(tf_a) - jump = 0`` and ``t0_b - tf_a = 0``,
+  each divided by the scale of its state (time);
+* tie rows ``p_phase - p_shared = 0`` for shared static parameters;
+* event rows ``lo <= b(ends) <= up``, scaled like boundary constraints;
+
+and the objective ``sum_i J_i + Phi(ends)``.  No transcription and no backend
+learns about phases: the blocks are what the transcriptions produce, the
+result is an :class:`ocp.NLP`, and :meth:`ComposedProblem.split` cuts a
+backend's :class:`ocp.NLPResult` back into one result per block.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..errors import EvaluationError, PluginError
+from ..model import _scale_hint
+from ..nlp import NLP, NLPResult
+from ..scaling import constraint_scale, objective_scale, variable_scale
+from .model import MissionModel
+
+
+@dataclass
+class Block:
+    """One phase's transcribed NLP inside the composed NLP."""
+
+    name: str
+    tp: Any                       # the transcription's TranscribedProblem
+    offset: int                   # first variable of the block in the composed vector
+    rows: slice                   # its constraint rows in the composed g
+    ends_map: ca.Function | None  # transformed ends -> the user's phase ends (None: identity)
+    fun: ca.Function              # x_block -> (f_block, g_block)
+
+    @property
+    def n(self) -> int:
+        return self.tp.nlp.n
+
+    @property
+    def variables(self) -> slice:
+        return slice(self.offset, self.offset + self.n)
+
+
+@dataclass
+class ComposedProblem:
+    """The composed NLP and what is needed to split its result per phase."""
+
+    mission: MissionModel
+    blocks: dict[str, Block]
+    nlp: NLP
+    shared_index: np.ndarray
+    link_rows: dict[str, dict[str, int]]     # link label -> {state or "time": row}
+    tie_rows: np.ndarray
+    event_rows: np.ndarray
+    ends_function: ca.Function               # composed x (scaled) -> physical ends vector
+    build_time: float
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def split(self, result: NLPResult) -> dict[str, NLPResult]:
+        """One :class:`NLPResult` per phase (its variables, rows, multipliers and own objective)."""
+        out = {}
+        for name, b in self.blocks.items():
+            x = np.asarray(result.x, float)[b.variables]
+            fb = float(b.fun(x)[0]) if np.all(np.isfinite(x)) else math.nan
+            out[name] = dataclasses.replace(
+                result, x=x, f=fb,
+                g=None if result.g is None else np.asarray(result.g, float)[b.rows],
+                lam_g=None if result.lam_g is None else np.asarray(result.lam_g, float)[b.rows],
+                lam_x=None if result.lam_x is None else np.asarray(result.lam_x, float)[b.variables],
+                stats=dict(result.stats),
+            )
+        return out
+
+    def shared_values(self, result: NLPResult) -> np.ndarray:
+        """The shared static parameters (physical) of a result."""
+        idx = self.shared_index
+        return np.asarray(result.x, float)[idx] * self.nlp.x_scale[idx]
+
+    def ends(self, result: NLPResult) -> np.ndarray:
+        """The physical ends vector of a result (the argument of the events and the objective)."""
+        return np.asarray(self.ends_function(np.asarray(result.x, float)), float).reshape(-1)
+
+
+def _endpoints(name: str, tp: Any) -> dict[str, Any]:
+    fn = getattr(tp, "endpoints", None)
+    if not callable(fn):
+        raise PluginError(
+            f"phase {name!r}: the transcription's {type(tp).__name__} has no endpoints() method, so it "
+            "cannot be a phase of a multi-phase problem; subclass transcriptions.base.Transcription "
+            "(its TranscribedProblem provides endpoints())")
+    return fn()
+
+
+def _physical(V: ca.MX, scale: np.ndarray, off: int, idx):
+    """Physical values of block entries ``idx`` (index array, int or fixed float) as MX."""
+    if isinstance(idx, float):
+        return ca.MX(idx)
+    if isinstance(idx, (int, np.integer)):
+        return V[off + int(idx)] * float(scale[int(idx)])
+    idx = np.asarray(idx, int)
+    if idx.size == 0:
+        return ca.MX(0, 1)
+    return V[(off + idx).tolist()] * ca.DM(scale[idx])
+
+
+def _state_scale(tp: Any, ep: dict, state: str) -> float:
+    names = list(tp.model.state_names)
+    if state in names:
+        i = names.index(state)
+        return float(tp.nlp.x_scale[int(ep["xf"][i])])
+    return 1.0
+
+
+def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.Function | None],
+            shared_guess: np.ndarray | None = None, scale: bool = True) -> ComposedProblem:
+    """Compose the phases' transcribed problems ``tps`` (in mission order) into one NLP.
+
+    Parameters
+    ----------
+    mission : MissionModel
+    tps : dict phase -> TranscribedProblem
+    ends_maps : dict phase -> casadi.Function or None
+        ``(t0, x0, tf, xf, p)`` of the transcribed (transformed) phase -> those of the user's
+        phase; ``None`` where the phase was not changed.
+    shared_guess : ndarray, optional
+        Initial values of the shared parameters (default: their guesses or the middle of their bounds).
+    scale : bool
+        Scale the mission's rows and the objective (as the transcriptions do).
+    """
+    t_start = time.perf_counter()
+    names = mission.phase_names
+    n_total = sum(tps[n].nlp.n for n in names)
+    ns = len(mission.shared)
+    N = n_total + ns
+    V = ca.MX.sym("v", N)
+    # bounds and start in scaled units (the blocks' own arrays are scaled already)
+    x_scale = np.ones(N)
+    lbx, ubx, x0 = np.full(N, -np.inf), np.full(N, np.inf), np.zeros(N)
+
+    blocks: dict[str, Block] = {}
+    f_parts, g_parts, lbg, ubg, gsc = [], [], [], [], []
+    lam_g0, lam_x0, have_lam = [], [], False
+    off = row = 0
+    ends_parts: list[ca.MX] = []
+    for name in names:
+        tp = tps[name]
+        nlp = tp.nlp
+        n, m = nlp.n, nlp.m
+        fun = ca.Function(f"phase_{_ident(name)}", [nlp.x], [nlp.f, nlp.g])
+        fv, gv = fun(V[off:off + n])
+        f_parts.append(fv * float(nlp.f_scale))
+        g_parts.append(gv)
+        lbg.append(nlp.lbg); ubg.append(nlp.ubg); gsc.append(nlp.g_scale)
+        sl = slice(off, off + n)
+        x_scale[sl], lbx[sl], ubx[sl], x0[sl] = nlp.x_scale, nlp.lbx, nlp.ubx, nlp.x0
+        have_lam = have_lam or nlp.lam_g0 is not None or nlp.lam_x0 is not None
+        lam_g0.append(nlp.lam_g0 if nlp.lam_g0 is not None else np.zeros(m))
+        lam_x0.append(nlp.lam_x0 if nlp.lam_x0 is not None else np.zeros(n))
+        ep = _endpoints(name, tp)
+        t0 = _physical(V, nlp.x_scale, off, ep["t0"])
+        tf = _physical(V, nlp.x_scale, off, ep["tf"])
+        xa = _physical(V, nlp.x_scale, off, ep["x0"])
+        xb = _physical(V, nlp.x_scale, off, ep["xf"])
+        pp = _physical(V, nlp.x_scale, off, ep["p"])
+        emap = ends_maps.get(name)
+        if emap is not None:
+            t0, xa, tf, xb, pp = emap(t0, xa, tf, xb, pp)
+        ends_parts += [t0, tf, xa, xb, pp]
+        blocks[name] = Block(name, tp, off, slice(row, row + m), emap, fun)
+        off += n
+        row += m
+
+    # shared static parameters: variables of their own after the blocks
+    shared_index = np.arange(n_total, N)
+    if ns:
+        sh = mission.shared
+        guess = np.array([float(v.guess) if v.guess is not None else _middle(lo, up)
+                          for v, lo, up in zip(sh, mission.shared_lo, mission.shared_up)], float)
+        if shared_guess is not None:
+            guess = np.asarray(shared_guess, float)
+        hints = np.array([_scale_hint(v) for v in sh], float)
+        user = np.array([float(v.scale) if v.scale is not None else np.nan for v in sh], float)
+        ss = variable_scale(mission.shared_lo, mission.shared_up, np.abs(guess), hints, user) \
+            if scale else np.ones(ns)
+        x_scale[shared_index] = ss
+        lbx[shared_index], ubx[shared_index] = mission.shared_lo / ss, mission.shared_up / ss
+        x0[shared_index] = np.clip(guess, mission.shared_lo, mission.shared_up) / ss
+        ends_parts.append(V[shared_index.tolist()] * ca.DM(ss))
+    E = ca.vertcat(*ends_parts)
+    ends_fun = ca.Function("ends", [V], [E])
+    Ev = np.asarray(ends_fun(x0), float).reshape(-1)
+    lay = mission.ends
+
+    # link rows
+    link_rows: dict[str, dict[str, int]] = {}
+    for lk in mission.links:
+        la, lb = lay.slices(lk.a), lay.slices(lk.b)
+        ma, mb = mission.models[lk.a], mission.models[lk.b]
+        rows_here: dict[str, int] = {}
+        epa = _endpoints(lk.a, tps[lk.a])
+        for s in lk.rows:
+            ia, ib = ma.state_names.index(s), mb.state_names.index(s)
+            expr = E[lb["x0"].start + ib] - E[la["xf"].start + ia] - lk.jump.get(s, 0.0)
+            sc = _state_scale(tps[lk.a], epa, s) if scale else 1.0
+            g_parts.append(expr / sc)
+            lbg.append(np.zeros(1)); ubg.append(np.zeros(1)); gsc.append(np.array([sc]))
+            rows_here[s] = row
+            row += 1
+        if lk.time_row:
+            sc = max(1.0, abs(float(Ev[la["tf"].start]))) if scale else 1.0
+            g_parts.append((E[lb["t0"].start] - E[la["tf"].start]) / sc)
+            lbg.append(np.zeros(1)); ubg.append(np.zeros(1)); gsc.append(np.array([sc]))
+            rows_here["time"] = row
+            row += 1
+        link_rows[lk.label] = rows_here
+
+    # shared-parameter ties
+    tie = []
+    for name in names:
+        for j, k in mission.shared_use[name]:
+            sc = float(x_scale[shared_index[k]])
+            g_parts.append((E[lay.slices(name)["p"].start + j] - E[lay.shared.start + k]) / sc)
+            lbg.append(np.zeros(1)); ubg.append(np.zeros(1)); gsc.append(np.array([sc]))
+            tie.append(row)
+            row += 1
+
+    # events
+    event_rows = np.zeros(0, int)
+    if mission.events is not None:
+        ev0 = np.asarray(mission.events(Ev), float).reshape(-1)
+        if not np.all(np.isfinite(ev0)):
+            raise EvaluationError(
+                f"multi-phase problem {mission.name!r}: events() is not finite at the initial guess "
+                f"({ev0.tolist()}); guard the expressions or give a better guess")
+        es = constraint_scale(mission.events_lo, mission.events_up, ev0) if scale else np.ones(mission.n_events)
+        g_parts.append(mission.events(E) / ca.DM(es))
+        lbg.append(mission.events_lo / es); ubg.append(mission.events_up / es); gsc.append(es)
+        event_rows = row + np.arange(mission.n_events)
+        row += mission.n_events
+
+    # objective
+    J = ca.MX(0)
+    for fpart in f_parts:
+        J = J + fpart
+    if mission.objective is not None:
+        J = J + mission.objective(E)
+    f0 = float(ca.Function("J", [V], [J])(x0))
+    if not math.isfinite(f0):
+        raise EvaluationError(
+            f"multi-phase problem {mission.name!r}: the objective is {f0} at the initial guess; check "
+            "the phases' costs and objective() or give a better guess")
+    fs = objective_scale(f0) if scale else 1.0
+
+    nlp = NLP(
+        x=V, f=J / fs, g=ca.vertcat(*g_parts),
+        lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg),
+        x0=x0, x_scale=x_scale, g_scale=np.concatenate(gsc), f_scale=fs,
+        lam_g0=np.concatenate(lam_g0 + [np.zeros(row - sum(len(x) for x in lam_g0))]) if have_lam else None,
+        lam_x0=np.concatenate(lam_x0 + [np.zeros(ns)]) if have_lam else None,
+        meta={"transcription": "+".join(dict.fromkeys(tps[n].nlp.meta.get("transcription", "?") for n in names)),
+              "problem": mission.name, "phases": list(names)},
+    )
+    return ComposedProblem(mission, blocks, nlp, shared_index, link_rows, np.asarray(tie, int),
+                           event_rows, ends_fun, time.perf_counter() - t_start)
+
+
+def _ident(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name)
+
+
+def _middle(lo: float, up: float) -> float:
+    if math.isfinite(lo) and math.isfinite(up):
+        return 0.5 * (lo + up)
+    if math.isfinite(lo):
+        return max(lo, 0.0)
+    if math.isfinite(up):
+        return min(up, 0.0)
+    return 0.0
+

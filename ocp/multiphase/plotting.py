@@ -1,0 +1,100 @@
+"""Figures of a multi-phase solution: the whole mission on physical time, one colour per phase."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..plotting import _plt
+
+
+def _names(sol, kind: str) -> list[str]:
+    out: list[str] = []
+    for s in sol.phases.values():
+        for n in (s.state_names if kind == "states" else s.control_names):
+            if n not in out:
+                out.append(n)
+    return out
+
+
+def _title(sol) -> str:
+    head = f"{sol.problem_name} - {sol.transcription}/{sol.solver}, J = {sol.objective:.6g}"
+    return head if sol.success else f"{head} [{sol.status.upper()}: not a solution]"
+
+
+def plot_mission(sol, directory) -> list[str]:
+    """Write ``states.png``, ``controls.png`` (and ``trajectory_3d.png`` when every phase declares
+    the same ``trajectory_3d`` states) into ``directory``; return the paths.
+
+    Each phase is drawn in its own colour on physical time, its nodes as dots,
+    the phase boundaries as dashed lines; in 3-D the phase boundaries are
+    marked (waypoints).
+    """
+    plt = _plt()
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[str] = []
+    title = _title(sol)
+    colours = plt.get_cmap("tab10")
+    dense = {n: (np.linspace(s.t0, s.tf, 200), None) for n, s in sol.phases.items()}
+    dense = {n: (tt, sol.phases[n].interpolate(tt)) for n, (tt, _) in dense.items()}
+    bounds = sorted({float(s.t0) for s in sol.phases.values()} | {float(s.tf) for s in sol.phases.values()})
+
+    def save(fig, name):
+        p = out / name
+        fig.savefig(p, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        written.append(str(p))
+
+    for kind in ("states", "controls"):
+        names = _names(sol, kind)
+        if not names:
+            continue
+        cols = min(3, len(names))
+        rows = int(np.ceil(len(names) / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
+        for i, name in enumerate(names):
+            ax = axes[i // cols][i % cols]
+            for k, (ph, s) in enumerate(sol.phases.items()):
+                tt, d = dense[ph]
+                if name not in d[kind]:
+                    continue
+                ax.plot(tt, d[kind][name], "-", lw=1.2, color=colours(k % 10), label=ph)
+                if kind == "states":
+                    ax.plot(s.t, s.states[name], ".", ms=3, color=colours(k % 10))
+                else:
+                    ax.plot(s.t_controls, s.control_values_colloc[:, s.control_names.index(name)], ".",
+                            ms=3, color=colours(k % 10))
+            for b in bounds[1:-1]:
+                ax.axvline(b, color="0.6", ls="--", lw=0.8)
+            ax.set_title(name)
+            ax.set_xlabel("t")
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.legend(fontsize=7)
+        for j in range(len(names), rows * cols):
+            axes[j // cols][j % cols].axis("off")
+        fig.suptitle(f"{kind}: {title}", fontsize=9)
+        fig.tight_layout()
+        save(fig, f"{kind}.png")
+
+    tri = {tuple(getattr(getattr(s.model, "problem", None), "trajectory_3d", None) or ()) for s in sol.phases.values()}
+    tri_names = next(iter(tri)) if len(tri) == 1 else ()
+    if tri_names and all(all(n in s.state_names for n in tri_names) for s in sol.phases.values()):
+        fig = plt.figure(figsize=(6.5, 5.5))
+        ax = fig.add_subplot(111, projection="3d")
+        for k, (ph, s) in enumerate(sol.phases.items()):
+            d = dense[ph][1]["states"]
+            ax.plot(*(d[n] for n in tri_names), lw=1.5, color=colours(k % 10), label=ph)
+        first = next(iter(sol.phases.values()))
+        ax.scatter(*(first.states[n][:1] for n in tri_names), c="g", s=30, label="start")
+        ends = list(sol.phases.values())
+        for s in ends[:-1]:
+            ax.scatter(*(s.states[n][-1:] for n in tri_names), c="k", marker="^", s=40)
+        ax.scatter(*(ends[-1].states[n][-1:] for n in tri_names), c="r", s=30, label="end")
+        ax.set_xlabel(tri_names[0]); ax.set_ylabel(tri_names[1]); ax.set_zlabel(tri_names[2])
+        ax.legend(fontsize=7)
+        ax.set_title(f"3-D trajectory (phase ends marked) - {title}", fontsize=9)
+        save(fig, "trajectory_3d.png")
+    return written

@@ -1,0 +1,186 @@
+"""The solution of a multi-phase problem.
+
+A :class:`MultiPhaseSolution` holds one :class:`ocp.Solution` per phase (on
+physical time, each with its own states, controls, costates, verification and
+plots), the mission's status, objective and statistics, the values of the
+shared parameters, and the mission-level checks: link and event errors next to
+the phases' own a-posteriori figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..nlp import SUCCESS_STATUSES
+from ..solution import Solution, _num
+
+
+@dataclass
+class MultiPhaseSolution:
+    """Result of :func:`ocp.solve` for an :class:`ocp.MultiPhaseProblem`.
+
+    Attributes
+    ----------
+    phases : dict name -> Solution
+        One solution per phase, in mission order.
+    objective : float
+        The mission's objective in its own sense (the phases' objectives plus
+        the mission-level term).
+    final_time, initial_time : float
+        The last phase's ``tf``, the first phase's ``t0``.
+    status, message, success, stats
+        As for :class:`ocp.Solution` (one NLP: one status).
+    parameters : dict
+        The shared static parameters.
+    """
+
+    problem_name: str
+    transcription: str
+    solver: str
+    status: str
+    message: str
+    objective_min: float
+    sense: str
+    phases: dict[str, Solution]
+    parameter_names: list[str] = field(default_factory=list)
+    parameter_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    links: list[dict[str, Any]] = field(default_factory=list)
+    stats: dict[str, Any] = field(default_factory=dict)
+    log: str = ""
+    extras: dict[str, Any] = field(default_factory=dict)
+    verification: dict[str, Any] | None = None
+    transforms: list[dict] = field(default_factory=list)
+
+    def __post_init__(self):
+        self._model = None
+
+    # -- contract fields ------------------------------------------------------------
+    @property
+    def objective(self) -> float:
+        return -self.objective_min if self.sense == "max" else self.objective_min
+
+    @property
+    def phase_names(self) -> list[str]:
+        return list(self.phases)
+
+    @property
+    def final_time(self) -> float:
+        return self.phases[self.phase_names[-1]].tf
+
+    @property
+    def initial_time(self) -> float:
+        return self.phases[self.phase_names[0]].t0
+
+    @property
+    def t0(self) -> float:
+        return self.initial_time
+
+    @property
+    def tf(self) -> float:
+        return self.final_time
+
+    @property
+    def success(self) -> bool:
+        return self.status in SUCCESS_STATUSES
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        return {n: float(self.parameter_values[i]) for i, n in enumerate(self.parameter_names)}
+
+    @property
+    def mesh_history(self) -> list[dict] | None:
+        """One dict per mesh iteration (None without refinement); ``"phases"`` holds each phase's entry."""
+        return self.extras.get("mesh_history")
+
+    def trajectory(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, values)`` of a state or control over every phase that has it (physical time).
+
+        The phases' node values are concatenated in mission order; a value at a
+        shared phase boundary appears once per phase (a jump shows as two values
+        at one time).
+        """
+        ts, vs = [], []
+        for s in self.phases.values():
+            if name in s.state_names:
+                ts.append(s.t); vs.append(s.states[name])
+            elif name in s.control_names:
+                ts.append(s.t); vs.append(s.controls[name])
+        if not ts:
+            from ..errors import UnknownNameError
+
+            names = sorted({n for s in self.phases.values() for n in s.state_names + s.control_names})
+            raise UnknownNameError(f"{name!r} is no state or control of any phase; they are: {', '.join(names)}")
+        return np.concatenate(ts), np.concatenate(vs)
+
+    # -- model link --------------------------------------------------------------------
+    def attach(self, model) -> "MultiPhaseSolution":
+        """Link the compiled mission (:func:`ocp.multiphase.compile_mission`) and each phase's model."""
+        self._model = model
+        for n, s in self.phases.items():
+            if s.model is None:
+                s.attach(model.models[n])
+        return self
+
+    @property
+    def model(self):
+        return self._model
+
+    # -- checks ---------------------------------------------------------------------------
+    def verify(self, rtol: float = 1e-9, atol: float = 1e-9, refresh: bool = False) -> dict[str, Any]:
+        """Every phase's a-posteriori check plus the links and events (cached).
+
+        ``terminal_error`` is the largest boundary error of any phase, link or
+        event; ``max_path_violation`` and ``propagation_error`` the largest of
+        the phases'.  ``phases`` holds each phase's own verification dict,
+        ``link_errors`` ``{"a->b:state": error, "a->b:time": error}`` and
+        ``event_errors`` ``{label: violation}``.
+        """
+        if self.verification is not None and not refresh:
+            return self.verification
+        if self._model is None:
+            raise RuntimeError(
+                "this solution is not linked to its problem (loaded from a file?); "
+                "pass the problem to ocp.load_solution(path, problem)")
+        from .verify import verify_mission
+
+        self.verification = verify_mission(self, self._model, rtol=rtol, atol=atol, refresh=refresh)
+        return self.verification
+
+    # -- output ---------------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        v = self.verification or {}
+        return {
+            "problem": self.problem_name, "transcription": self.transcription, "solver": self.solver,
+            "nodes": self.stats.get("nodes"), "status": self.status, "success": self.success,
+            "objective": _num(self.objective), "final_time": _num(self.final_time),
+            "terminal_error": _num(v.get("terminal_error", math.nan)),
+            "max_path_violation": _num(v.get("max_path_violation", math.nan)),
+            "propagation_error": _num(v.get("propagation_error", math.nan)),
+            "iterations": int(self.stats.get("iterations", 0)),
+            "wall_time_s": _num(self.stats.get("wall_time_s", math.nan)),
+            "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
+            "n_variables": int(self.stats.get("n_variables", 0)),
+            "n_constraints": int(self.stats.get("n_constraints", 0)),
+            "phases": list(self.phases),
+        }
+
+    def plot(self, directory) -> list[str]:
+        """Figures of the whole mission on physical time (states, controls, 3-D where declared)."""
+        from .plotting import plot_mission
+
+        return plot_mission(self, directory)
+
+    def save(self, path) -> None:
+        """Write the mission's solution (every phase) to ``path`` (JSON, versioned, atomic)."""
+        from ..io import save_solution
+
+        save_solution(self, path)
+
+    def __repr__(self) -> str:
+        return (f"MultiPhaseSolution(problem={self.problem_name!r}, phases={self.phase_names}, "
+                f"solver={self.solver!r}, status={self.status!r}, objective={self.objective:.10g}, "
+                f"final_time={self.final_time:.10g})")

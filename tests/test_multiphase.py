@@ -1,0 +1,96 @@
+"""Multi-phase problems: composition of single-phase blocks, links, events, per-phase methods."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import ocp
+
+
+class Leg(ocp.OptimalControlProblem):
+    """One leg of the rest-to-rest minimum-time double integrator (|u| <= 1)."""
+
+    def __init__(self, name, initial, final, t0=0.0, minimum_time=False):
+        self.name = name
+        self.states = [ocp.Variable("x", -10, 10), ocp.Variable("v", -10, 10)]
+        self.controls = [ocp.Variable("u", -1, 1)]
+        self.initial, self.final, self.t0 = dict(initial), dict(final), t0
+        self.tf = ocp.FreeTime(0.1, 20.0, 2.0)
+        self.minimum_time = minimum_time
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(x[1], u[0])
+
+    def terminal_cost(self, t0, x0, tf, xf, p):
+        return tf if self.minimum_time else 0
+
+
+def two_legs() -> ocp.MultiPhaseProblem:
+    """0 -> 1 at rest in minimum time (tf* = 2), split where x = 0.5 (the switch, t = 1)."""
+    return ocp.MultiPhaseProblem(
+        phases={"accelerate": Leg("accelerate", {"x": 0, "v": 0}, {"x": 0.5}),
+                "brake": Leg("brake", {}, {"x": 1, "v": 0}, ocp.FreeTime(0, 20, 1.0), minimum_time=True)},
+        links=[ocp.Link("accelerate", "brake")])
+
+
+@pytest.mark.parametrize("transcription", ["lg", "lgr", "trapezoidal", "hermite-simpson"])
+def test_two_legs_reach_the_analytic_minimum_time(transcription):
+    sol = ocp.solve(two_legs(), transcription=transcription, nodes=6, intervals=4)
+    assert sol.success, sol.message
+    assert isinstance(sol, ocp.MultiPhaseSolution)
+    assert sol.final_time == pytest.approx(2.0, rel=1e-6)
+    assert sol.objective == pytest.approx(2.0, rel=1e-6)
+    assert sol.phases["accelerate"].tf == pytest.approx(1.0, rel=1e-6)
+    v = sol.verify()
+    assert max(v["link_errors"].values()) < 1e-9
+    assert v["terminal_error"] < 1e-9
+    assert set(v["link_errors"]) == {"accelerate->brake:x", "accelerate->brake:v", "accelerate->brake:time"}
+
+
+def test_mixed_transcriptions_per_phase():
+    sol = ocp.solve(two_legs(), transcription={"accelerate": "lg", "brake": "hermite-simpson"},
+                    nodes={"accelerate": 5, "brake": 10}, intervals=4)
+    assert sol.success
+    assert sol.phases["accelerate"].transcription == "lg"
+    assert sol.phases["brake"].transcription == "hermite-simpson"
+    assert sol.final_time == pytest.approx(2.0, rel=1e-6)
+
+
+def test_save_load_plot_round_trip(tmp_path):
+    mission = two_legs()
+    sol = ocp.solve(mission, transcription="lgr", nodes=5, intervals=3)
+    sol.save(tmp_path / "m.json")
+    back = ocp.load_solution(tmp_path / "m.json", mission)
+    assert isinstance(back, ocp.MultiPhaseSolution)
+    assert back.objective == sol.objective and back.phase_names == ["accelerate", "brake"]
+    np.testing.assert_array_equal(back.phases["brake"].state_values, sol.phases["brake"].state_values)
+    assert back.verify(refresh=True)["terminal_error"] == pytest.approx(sol.verify()["terminal_error"], abs=1e-12)
+    paths = sol.plot(tmp_path / "fig")
+    assert {p.rsplit("/", 1)[-1] for p in paths} == {"states.png", "controls.png"}
+    with pytest.raises(ocp.SolutionFileError, match="multi-phase"):
+        ocp.load_solution(tmp_path / "m.json", Leg("x", {}, {}))
+
+
+class BangLeg(Leg):
+    """A leg of the minimum-time double integrator 0 -> 2 with the switch inside the second leg."""
+
+
+def bang_mission():
+    # phase 1: 0 -> 0.5 (all acceleration); phase 2: 0.5 -> 2 at rest, the switch at x = 1 inside it
+    return ocp.MultiPhaseProblem(
+        phases={"first": Leg("first", {"x": 0, "v": 0}, {"x": 0.5}),
+                "second": Leg("second", {}, {"x": 2, "v": 0}, ocp.FreeTime(0, 20, 1.0), minimum_time=True)})
+
+
+def test_per_phase_mesh_refinement_converges_on_a_bang_bang_mission():
+    sol = ocp.solve(bang_mission(), transcription="lgr", mesh_tolerance=1e-7)
+    assert sol.success and sol.stats["mesh_converged"], sol.message
+    # tf* = 2 sqrt(2): accelerate to x = 1, brake to x = 2
+    assert sol.final_time == pytest.approx(2 * np.sqrt(2), rel=1e-7)
+    hist = sol.mesh_history
+    assert len(hist) >= 2 and set(hist[-1]["phases"]) == {"first", "second"}
+    # the second phase (with the switch) was refined, each phase has its own history
+    assert sol.phases["second"].mesh_history[-1]["max_error"] <= 1e-7
+    assert len(sol.phases["first"].mesh_history) == len(hist)
