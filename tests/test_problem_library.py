@@ -91,6 +91,9 @@ def test_library_problem_is_registered_with_metadata(name):
 @pytest.mark.parametrize("name", sorted(registry.BUILTINS["problems"]))
 def test_registered_problem_compiles_with_finite_guess(name):
     problem = registry.get("problems", name)()
+    if isinstance(problem, ocp.MultiPhaseProblem):
+        _check_mission_guess(problem)
+        return
     model = compile_problem(problem)
     g = problem.guess() or {}
     for key in ("states", "controls", "parameters"):
@@ -104,6 +107,22 @@ def test_registered_problem_compiles_with_finite_guess(name):
     tp = tr.transcribe(model)            # raises if a function is not finite at the guess
     assert np.all(np.isfinite(tp.nlp.x0))
     assert np.all(np.isfinite(np.asarray(tp.nlp.functions.g(tp.nlp.x0), float)))
+
+
+def _check_mission_guess(mission):
+    """A multi-phase problem: validated, every phase transcribed with its default method, the
+    composed NLP finite at the initial guess."""
+    from ocp.multiphase.solve import prepare_mission
+
+    mm = ocp.compile_mission(mission)
+    for name, part in (mission.guess() or {}).items():
+        for key in ("states", "controls", "parameters"):
+            for var, values in ((part or {}).get(key) or {}).items():
+                assert np.all(np.isfinite(np.asarray(values, float))), (mission.name, name, key, var)
+    prepared = prepare_mission(mission, mm, None, None, None, None, None, None, None, None, None, {})
+    nlp = prepared["composed"].nlp
+    assert np.all(np.isfinite(nlp.x0))
+    assert np.all(np.isfinite(np.asarray(nlp.functions.g(nlp.x0), float)))
 
 
 def test_parameter_sets_parse_from_the_command_line():
