@@ -238,9 +238,10 @@ def apply_transforms(chain: Sequence[Any], problem: OptimalControlProblem):
     return problem, inverse
 
 
-def transcribe(tr: Any, problem: OptimalControlProblem, guess: dict | None, inverse: list):
-    """Compile (validate) ``problem`` and transcribe it; multipliers of ``guess`` warm-start it."""
-    model = compile_problem(problem)
+def transcribe(tr: Any, problem: OptimalControlProblem, guess: dict | None, inverse: list, model=None):
+    """Compile (validate) ``problem`` (unless its ``model`` is given) and transcribe it;
+    multipliers of ``guess`` warm-start it."""
+    model = compile_problem(problem) if model is None else model
     tp = plugins.transcribe(tr, model, guess)
     if guess and guess.get("multipliers") is not None and not inverse:
         _warm_multipliers(tp, guess["multipliers"])

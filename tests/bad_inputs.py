@@ -220,7 +220,99 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
         C("file-absent", "a solution file that does not exist",
           lambda: ocp.load_solution(f"{tmpdir}/does-not-exist.json"), SolutionFileError,
           ("no solution file",)),
-    ] + _capability_cases()
+    ] + _capability_cases() + _mission_cases()
+
+
+class _Leg(ocp.OptimalControlProblem):
+    """A leg of a minimum-time double integrator (for the multi-phase cases)."""
+
+    def __init__(self, name, initial=None, final=None, t0=None, tf=None):
+        self.name = name
+        self.states = [ocp.Variable("x", -10, 10), ocp.Variable("v", -10, 10)]
+        self.controls = [ocp.Variable("u", -1, 1)]
+        self.initial, self.final = dict(initial or {}), dict(final or {})
+        self.t0 = ocp.FreeTime(0.0, 20.0, 1.0) if t0 is None else t0
+        self.tf = ocp.FreeTime(0.1, 40.0, 2.0) if tf is None else tf
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(x[1], u[0])
+
+    def terminal_cost(self, t0, x0, tf, xf, p):
+        return tf
+
+
+def mission(phases=None, links=None, **attrs):
+    """A valid two-phase mission (accelerate to x = 0.5, then brake to rest at x = 1), or
+    one with some parts replaced."""
+    if phases is None:
+        phases = {"acc": _Leg("acc", {"x": 0, "v": 0}, {"x": 0.5}, t0=0.0),
+                  "brake": _Leg("brake", {}, {"x": 1, "v": 0})}
+    if links is None:
+        links = [ocp.Link("acc", "brake")]
+    cls = type("M", (ocp.MultiPhaseProblem,), attrs)
+    return cls(phases=phases, links=links)
+
+
+def _mission_cases():
+    C = Case
+    two = {"acc": _Leg("acc", {"x": 0, "v": 0}, {"x": 0.5}, t0=0.0), "brake": _Leg("brake", {}, {"x": 1, "v": 0})}
+    three = dict(two, coast=_Leg("coast"))
+    return [
+        C("mp-no-phases", "a multi-phase problem without phases", solve(mission(phases={})),
+          ProblemDefinitionError, ("has no phases",)),
+        C("mp-duplicate-phase", "two phases with the same name",
+          solve(mission(phases=[("acc", _Leg("acc")), ("acc", _Leg("acc2"))])), ProblemDefinitionError,
+          ("'acc'", "used twice")),
+        C("mp-phase-class", "a phase given as a class", solve(mission(phases={"acc": _Leg})),
+          ProblemDefinitionError, ("phase 'acc'", "not an instance")),
+        C("mp-phase-error", "a phase with inverted bounds names the phase",
+          solve(mission(phases={"acc": _Leg("acc", tf=ocp.FreeTime(5.0, 1.0)), "brake": _Leg("brake")})),
+          BoundsError, ("phase 'acc'", "lower bound 5.0 > upper bound 1.0")),
+        C("mp-link-unknown-phase", "a link to an unknown phase",
+          solve(mission(links=[ocp.Link("acc", "brakes")])), ProblemDefinitionError,
+          ("'brakes' is not a phase", "acc, brake")),
+        C("mp-link-self", "a link from a phase to itself", solve(mission(links=[ocp.Link("acc", "acc")])),
+          ProblemDefinitionError, ("links a phase to itself",)),
+        C("mp-link-cycle", "links that form a cycle",
+          solve(mission(phases=three, links=[ocp.Link("acc", "brake"), ocp.Link("brake", "coast"),
+                                             ocp.Link("coast", "acc", time=False)])),
+          ProblemDefinitionError, ("cycle", "acc -> brake -> coast -> acc")),
+        C("mp-link-unknown-state", "a link naming a state one phase lacks",
+          solve(mission(links=[ocp.Link("acc", "brake", states=["x", "y"])])), ProblemDefinitionError,
+          ("'y' is not a state of phase 'acc'", "x, v")),
+        C("mp-jump-unlinked", "a jump on a state the link does not make continuous",
+          solve(mission(links=[ocp.Link("acc", "brake", states=["x"], jump={"v": 1.0})])),
+          ProblemDefinitionError, ("jump names 'v'", "states=[...]")),
+        C("mp-over-constrained", "a linked state fixed on both sides to different values",
+          solve(mission(phases={"acc": _Leg("acc", {"x": 0, "v": 0}, {"x": 0.5}, t0=0.0),
+                                "brake": _Leg("brake", {"x": 0.6}, {"x": 1, "v": 0})})),
+          ProblemDefinitionError, ("'x' is over-constrained", "0.6 = 0.5")),
+        C("mp-times-unordered", "a later phase with a fixed start before its predecessor can end",
+          solve(mission(phases={"acc": _Leg("acc", {"x": 0, "v": 0}, {"x": 0.5}, t0=0.0),
+                                "brake": _Leg("brake", {}, {"x": 1, "v": 0}, t0=0.0)})),
+          BoundsError, ("cannot be ordered in time", "t0 = ocp.FreeTime")),
+        C("mp-times-fixed-mismatch", "linked fixed times that differ",
+          solve(mission(phases={"acc": _Leg("acc", {"x": 0, "v": 0}, {}, t0=0.0, tf=1.0),
+                                "brake": _Leg("brake", {}, {"x": 1, "v": 0}, t0=2.0, tf=3.0)})),
+          ProblemDefinitionError, ("times cannot be continuous", "tf = 1", "t0 = 2")),
+        C("mp-objective-shape", "a mission objective that returns a vector",
+          solve(mission(objective=lambda self, e: ca.vertcat(e["acc"].tf, e["brake"].tf))),
+          EvaluationError, ("objective()", "scalar")),
+        C("mp-events-shape", "an event without its upper bound",
+          solve(mission(events=lambda self, e: [(e["brake"].tf - e["acc"].tf, 0.0)])),
+          ProblemDefinitionError, ("events()", "(expression, lower, upper)")),
+        C("mp-events-unknown-phase", "an event on a phase the mission lacks",
+          solve(mission(events=lambda self, e: [(e["coast"].tf, 0.0, 1.0)])), ProblemDefinitionError,
+          ("'coast' is not a phase",)),
+        C("mp-transcription-dict", "a dict of transcriptions naming an unknown phase",
+          solve(mission(), transcription={"acc": "lg", "brak": "lgr"}), MethodOptionError,
+          ("transcription names 'brak'", "not a phase", "acc, brake")),
+        C("mp-guess-dict", "a guess for an unknown phase", solve(mission(), guess={"coast": {}}),
+          MethodOptionError, ("guess names 'coast'",)),
+        C("mp-exact-penalty", "the exact-penalty transform on a multi-phase problem",
+          solve(mission(), transforms=["exact-penalty"]), ProblemDefinitionError,
+          ("cannot be applied to a multi-phase problem",)),
+    ]
 
 
 def _capability_cases():

@@ -54,3 +54,10 @@ def test_docs_catalogue_lists_every_case():
     for c in cases():
         row = f"| `{c.id}` | {c.input} | `{c.error.__name__}` |"
         assert row in page, f"docs/error-catalogue.md lacks {c.id!r}: run `python docs/gen_error_catalogue.py`"
+
+
+def test_a_valid_mission_does_reach_the_tripwire():
+    from bad_inputs import mission, solve
+
+    with pytest.raises(AssertionError, match="a solver ran"):
+        solve(mission(), nodes=5)()

@@ -94,3 +94,47 @@ def test_per_phase_mesh_refinement_converges_on_a_bang_bang_mission():
     # the second phase (with the switch) was refined, each phase has its own history
     assert sol.phases["second"].mesh_history[-1]["max_error"] <= 1e-7
     assert len(sol.phases["first"].mesh_history) == len(hist)
+
+
+@pytest.mark.parametrize("solver", ["slsqp", "sqp", "pyomo", "scp"])
+@pytest.mark.parametrize("problem", ["miser3", "two-legs"])
+def test_every_backend_reaches_ipopts_optimum(solver, problem):
+    prob = two_legs() if problem == "two-legs" else "miser3"
+    kw = dict(transcription="lgr", nodes=5, intervals=3) if problem == "two-legs" else \
+        dict(transcription="lgr", nodes=8)
+    ref = ocp.solve(prob, solver="ipopt", **kw)
+    sol = ocp.solve(prob, solver=solver, **kw)
+    assert ref.success and sol.success, (solver, sol.status, sol.message)
+    assert abs(sol.objective - ref.objective) <= 1e-6 * abs(ref.objective)
+    assert sol.verify()["terminal_error"] < 1e-6
+
+
+@pytest.mark.parametrize("transcription, nodes", [("lg", 6), ("lgr", 6), ("hermite-simpson", 10),
+                                                  ("trapezoidal", 40)])
+@pytest.mark.parametrize("name", ["orbit-raising", "brachistochrone"])
+def test_a_three_phase_split_has_the_unsplit_optimum(name, transcription, nodes):
+    """Cut at 1/3 and 2/3 with 2 intervals per phase against 6 intervals unsplit: the same mesh
+    points.  The pseudospectral and Hermite-Simpson NLPs are then the same problem (measured
+    equal to 1e-12); trapezoidal has one more control at each cut (each phase its own), which
+    changes the NLP by O(h^3): 2.8e-8 at 40 segments per interval."""
+    from ocp.multiphase.split import split
+
+    base = ocp.registry.get("problems", name)()
+    whole = ocp.solve(base, transcription=transcription, nodes=nodes, intervals=6, tol=1e-11)
+    parts = ocp.solve(split(base, [1 / 3, 2 / 3]), transcription=transcription, nodes=nodes, intervals=2,
+                      tol=1e-11)
+    assert whole.success and parts.success
+    assert abs(parts.objective - whole.objective) <= 1e-7 * abs(whole.objective)
+    assert parts.final_time == pytest.approx(whole.final_time, rel=1e-7)
+    assert len(parts.phases) == 3
+
+
+def test_a_split_mixes_transcriptions_across_its_phases():
+    from ocp.multiphase.split import split
+
+    base = ocp.registry.get("problems", "brachistochrone")()
+    sol = ocp.solve(split(base, [0.3, 0.7]), transcription={"p0": "lg", "p1": "lgr", "p2": "hermite-simpson"},
+                    nodes={"p0": 8, "p1": 8, "p2": 20}, intervals=3)
+    assert sol.success and sol.transcription == "lg+lgr+hermite-simpson"
+    assert sol.objective == pytest.approx(base.published_optimum, rel=1e-8)
+    assert max(sol.verify()["link_errors"].values()) < 1e-10

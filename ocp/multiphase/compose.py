@@ -160,7 +160,12 @@ def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.
         nlp = tp.nlp
         n, m = nlp.n, nlp.m
         fun = ca.Function(f"phase_{_ident(name)}", [nlp.x], [nlp.f, nlp.g])
-        fv, gv = fun(V[off:off + n])
+        if isinstance(nlp.x, ca.MX):
+            # the block's own graph in the composed variables (no call node: derivatives and
+            # evaluation as fast as the block alone)
+            fv, gv = ca.graph_substitute([nlp.f, nlp.g], [nlp.x], [V[off:off + n]])
+        else:
+            fv, gv = fun(V[off:off + n])
         f_parts.append(fv * float(nlp.f_scale))
         g_parts.append(gv)
         lbg.append(nlp.lbg); ubg.append(nlp.ubg); gsc.append(nlp.g_scale)

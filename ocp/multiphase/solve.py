@@ -257,7 +257,8 @@ def prepare_mission(mission, mm, transcription, nodes, solver, intervals, mesh, 
     tps, inverse, maps = {}, {}, {}
     for n in names:
         prob, inverse[n] = apply_transforms(chains[n], mm.phases[n])
-        tps[n] = transcribe(trs[n], prob, guesses[n], inverse[n])
+        tps[n] = transcribe(trs[n], prob, guesses[n], inverse[n],
+                            model=mm.models[n] if prob is mm.phases[n] else None)
         maps[n] = ends_map(mm.phases[n], prob)
     scale = all(bool(getattr(trs[n], "options", {}).get("scale", True)) for n in names)
     cp = compose(mm, tps, maps, scale=scale)
