@@ -75,6 +75,7 @@ nav:
       - Sequential convex programming: algorithms/scp.md
       - Pyomo and SCP in detail: backend-pyomo-scp.md
   - The paper's method: paper-method.md
+  - Multi-phase problems: multi-phase.md
   - Problem transforms: transforms.md
   - Paper reproduction: paper-reproduction.md
   - Problem library: problems.md
@@ -84,6 +85,7 @@ nav:
   - Catalogue of bad input: error-catalogue.md
   - API reference:
       - Problem: api/problem.md
+      - Multi-phase problems: api/multiphase.md
       - solve and the registry: api/solve.md
       - NLP and results: api/nlp.md
       - Solution: api/solution.md

@@ -138,3 +138,24 @@ def test_a_split_mixes_transcriptions_across_its_phases():
     assert sol.success and sol.transcription == "lg+lgr+hermite-simpson"
     assert sol.objective == pytest.approx(base.published_optimum, rel=1e-8)
     assert max(sol.verify()["link_errors"].values()) < 1e-10
+
+
+def test_a_registered_mission_works_with_the_cli_and_the_bench(tmp_path, capsys):
+    import json
+
+    from ocp.cli import main
+
+    assert main(["solve", "miser3", "--json", str(tmp_path / "s.json"), "--quiet"]) == 0
+    data = json.loads((tmp_path / "s.json").read_text())
+    from ocp.cli import JSON_KEYS
+
+    assert set(JSON_KEYS) <= set(data) and data["success"] is True
+    assert data["objective"] == pytest.approx(0.9205314414730035, rel=1e-10)
+    assert data["nodes"] == {"before": 12, "after": 12}
+    assert main(["list"]) == 0 and "miser3" in capsys.readouterr().out
+    rc = main(["bench", "--problems", "miser3", "--transcriptions", "lg,lgr", "--solvers", "ipopt",
+               "--nodes", "default,6", "--out", str(tmp_path / "bench"), "--no-figures", "--jobs", "1"])
+    assert rc == 0
+    res = json.loads((tmp_path / "bench" / "results.json").read_text())
+    assert len(res["cases"]) == 4
+    assert all(c["status"] == "optimal" and c["within_tolerance"] for c in res["cases"])

@@ -225,12 +225,16 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
             if n_eff is None:
                 n_eff = getattr(tcls, "default_nodes", None)
             dmesh = getattr(dm, "mesh", None) if dm is not None else None
+            if isinstance(dmesh, dict):
+                dmesh = None                 # per-phase meshes: the default-method case uses them
             if k is None and dmesh:
                 k_eff = len(dmesh)           # a non-uniform recommended mesh: its interval count
-            k_eff = int(k_eff) if k_eff is not None else 1
-            if (n_eff, k_eff) in seen:
+            # a multi-phase problem's recommended method may give a dict by phase name
+            k_eff = (int(k_eff) if not isinstance(k_eff, dict) else dict(k_eff)) if k_eff is not None else 1
+            key = json.dumps([n_eff, k_eff], sort_keys=True, default=str)
+            if key in seen:
                 continue
-            seen.add((n_eff, k_eff))
+            seen.add(key)
             case = {
                 "problem": pname, "transcription": tname, "solver": sname,
                 "nodes": n_eff, "intervals": k_eff,
