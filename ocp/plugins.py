@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import OcpError, PluginError, ProblemDefinitionError
+from .registry import _describe_type, check_kind, is_usable, origin  # noqa: F401 - the entries' contract and names live with the entries
 
 #: Module prefixes of the code shipped with ocpkit (its exceptions are not re-wrapped).
 BUILTIN_MODULES = ("ocp.", "transcriptions.", "solvers.", "problems.")
@@ -43,37 +44,6 @@ BUILTIN_MODULES = ("ocp.", "transcriptions.", "solvers.", "problems.")
 # --------------------------------------------------------------------------------------
 # naming the plugin
 # --------------------------------------------------------------------------------------
-def origin(obj: Any, kind: str | None = None) -> str:
-    """A phrase naming ``obj`` for error messages.
-
-    Parameters
-    ----------
-    obj : object
-        A plugin instance or class.
-    kind : str, optional
-        Registry kind (``"transcriptions"``, ``"solvers"``, ``"problems"``,
-        ``"transforms"``) to look the object up in; all kinds if omitted.
-
-    Returns
-    -------
-    str
-        E.g. ``"transcription 'chebyshev' (ocpkit_plugin_example.chebyshev:ChebyshevGauss,
-        package 'ocpkit-plugin-example')"``, or the class and module for an
-        object the registry does not hold.
-    """
-    from . import registry
-
-    cls = obj if isinstance(obj, type) else type(obj)
-    for k in ([kind] if kind else list(registry.KINDS)):
-        for e in registry._cache.get(k, {}).values():  # only entries already loaded
-            if e.loaded and e.obj is not None and (e.obj is obj or e.obj is cls):
-                return f"{k[:-1]} {e.name!r} ({e.target}, package {e.package!r})"
-    name = getattr(obj, "name", None)
-    label = f" {name!r}" if isinstance(name, str) else ""
-    what = (kind[:-1] if kind else "plugin")
-    return f"{what}{label} ({cls.__module__}.{cls.__qualname__})"
-
-
 def is_builtin(obj: Any) -> bool:
     """Whether ``obj`` (instance or class) is defined in ocpkit's own packages."""
     cls = obj if isinstance(obj, type) else type(obj)
@@ -468,66 +438,6 @@ def invert_transform(t: Any, solution: Any, data: Any) -> Any:
             f"{origin(t, 'transforms')}: invert() must return an ocp.Solution, got {type(out).__name__}"
         )
     return out
-
-
-#: What a registry entry of each kind must be: (predicate, description).
-_KIND_CONTRACT = {
-    "transcriptions": ("transcribe", "a transcription class or instance with transcribe(model, guess) "
-                       "(subclass transcriptions.base.Transcription)"),
-    "solvers": ("solve", "a backend class or instance with solve(nlp, progress) (subclass solvers.base.Backend)"),
-    "transforms": ("apply", "a transform class or instance with apply(problem) and invert(solution, data)"),
-}
-
-
-def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
-    """Check that a registry entry is the right kind of object, before it is used.
-
-    Transcriptions, solvers and transforms must be classes or instances with
-    the kind's main method; problems must be :class:`ocp.OptimalControlProblem`
-    or :class:`ocp.MultiPhaseProblem` subclasses (or instances).
-
-    Parameters
-    ----------
-    kind : str
-        Registry kind.
-    obj : object
-        What the entry point (or ``module:attribute``) gave.
-    label : str, optional
-        How to name it in the message (default: :func:`origin`).
-
-    Raises
-    ------
-    PluginError
-        Naming the entry, its package and what it is instead.
-    """
-    who = label or origin(obj, kind)
-    if kind == "problems":
-        cls = obj if isinstance(obj, type) else type(obj)
-        from .multiphase.problem import MultiPhaseProblem
-        from .problem import OptimalControlProblem
-
-        if not issubclass(cls, (OptimalControlProblem, MultiPhaseProblem)):
-            raise PluginError(f"{who} is not an ocp.OptimalControlProblem (or ocp.MultiPhaseProblem) "
-                              f"subclass; it is {_describe_type(obj)}")
-        return
-    method, what = _KIND_CONTRACT[kind]
-    if not callable(getattr(obj, method, None)):
-        raise PluginError(f"{who} is not {what}; it is {_describe_type(obj)}")
-
-
-def is_usable(kind: str, obj: Any) -> bool:
-    """Whether :func:`check_kind` accepts ``obj`` (no exception)."""
-    try:
-        check_kind(kind, obj)
-    except PluginError:
-        return False
-    return True
-
-
-def _describe_type(obj: Any) -> str:
-    if isinstance(obj, type):
-        return f"the class {obj.__module__}.{obj.__qualname__}"
-    return f"a {type(obj).__module__}.{type(obj).__qualname__} object"
 
 
 def check_problem(problem: Any) -> None:

@@ -165,8 +165,6 @@ def refresh() -> None:
 
 def available(kind: str) -> list[str]:
     """Names of every entry of ``kind`` that loads and is of the right kind."""
-    from .plugins import is_usable
-
     return sorted(n for n, e in entries(kind).items() if e.load() is not None and is_usable(kind, e.obj))
 
 
@@ -208,8 +206,6 @@ def get(kind: str, name: str) -> Any:
         raise PluginError(
             f"{singular} {name!r} ({e.target}, package {e.package!r}) failed to load: {e.error}{fix}"
         )
-    from .plugins import check_kind
-
     check_kind(kind, obj)
     return obj
 
@@ -224,8 +220,6 @@ def _import_target(kind: str, target: str) -> Any:
         raise PluginError(
             f"cannot import {kind[:-1]} {target!r} (module:attribute): {type(exc).__name__}: {exc}"
         ) from exc
-    from .plugins import check_kind
-
     check_kind(kind, obj, label=f"{kind[:-1]} {target!r}")
     return obj
 
@@ -278,17 +272,103 @@ def listing() -> list[dict[str, Any]]:
             obj = e.load()
             error = e.error
             if obj is not None:
-                from .errors import PluginError as _PE
-                from .plugins import check_kind
-
                 try:
                     check_kind(kind, obj)
-                except _PE as exc:
+                except PluginError as exc:
                     error = f"unusable: {exc}"
             rows.append({"kind": kind, "name": e.name, "package": e.package, "version": e.version,
                          "target": e.target, "builtin": e.builtin, "loaded": obj is not None,
                          "refused": e.refused, "error": error, "summary": _summary(obj)})
     return rows
+
+
+def origin(obj: Any, kind: str | None = None) -> str:
+    """A phrase naming ``obj`` for error messages.
+
+    Parameters
+    ----------
+    obj : object
+        A plugin instance or class.
+    kind : str, optional
+        Registry kind (``"transcriptions"``, ``"solvers"``, ``"problems"``,
+        ``"transforms"``) to look the object up in; all kinds if omitted.
+
+    Returns
+    -------
+    str
+        E.g. ``"transcription 'chebyshev' (ocpkit_plugin_example.chebyshev:ChebyshevGauss,
+        package 'ocpkit-plugin-example')"``, or the class and module for an
+        object the registry does not hold.
+    """
+    cls = obj if isinstance(obj, type) else type(obj)
+    for k in ([kind] if kind else list(KINDS)):
+        for e in _cache.get(k, {}).values():  # only entries already loaded
+            if e.loaded and e.obj is not None and (e.obj is obj or e.obj is cls):
+                return f"{k[:-1]} {e.name!r} ({e.target}, package {e.package!r})"
+    name = getattr(obj, "name", None)
+    label = f" {name!r}" if isinstance(name, str) else ""
+    what = (kind[:-1] if kind else "plugin")
+    return f"{what}{label} ({cls.__module__}.{cls.__qualname__})"
+
+
+#: What a registry entry of each kind must be: (predicate, description).
+_KIND_CONTRACT = {
+    "transcriptions": ("transcribe", "a transcription class or instance with transcribe(model, guess) "
+                       "(subclass transcriptions.base.Transcription)"),
+    "solvers": ("solve", "a backend class or instance with solve(nlp, progress) (subclass solvers.base.Backend)"),
+    "transforms": ("apply", "a transform class or instance with apply(problem) and invert(solution, data)"),
+}
+
+
+def check_kind(kind: str, obj: Any, label: str | None = None) -> None:
+    """Check that a registry entry is the right kind of object, before it is used.
+
+    Transcriptions, solvers and transforms must be classes or instances with
+    the kind's main method; problems must be :class:`ocp.OptimalControlProblem`
+    or :class:`ocp.MultiPhaseProblem` subclasses (or instances).
+
+    Parameters
+    ----------
+    kind : str
+        Registry kind.
+    obj : object
+        What the entry point (or ``module:attribute``) gave.
+    label : str, optional
+        How to name it in the message (default: :func:`origin`).
+
+    Raises
+    ------
+    PluginError
+        Naming the entry, its package and what it is instead.
+    """
+    who = label or origin(obj, kind)
+    if kind == "problems":
+        cls = obj if isinstance(obj, type) else type(obj)
+        from .multiphase.problem import MultiPhaseProblem
+        from .problem import OptimalControlProblem
+
+        if not issubclass(cls, (OptimalControlProblem, MultiPhaseProblem)):
+            raise PluginError(f"{who} is not an ocp.OptimalControlProblem (or ocp.MultiPhaseProblem) "
+                              f"subclass; it is {_describe_type(obj)}")
+        return
+    method, what = _KIND_CONTRACT[kind]
+    if not callable(getattr(obj, method, None)):
+        raise PluginError(f"{who} is not {what}; it is {_describe_type(obj)}")
+
+
+def is_usable(kind: str, obj: Any) -> bool:
+    """Whether :func:`check_kind` accepts ``obj`` (no exception)."""
+    try:
+        check_kind(kind, obj)
+    except PluginError:
+        return False
+    return True
+
+
+def _describe_type(obj: Any) -> str:
+    if isinstance(obj, type):
+        return f"the class {obj.__module__}.{obj.__qualname__}"
+    return f"a {type(obj).__module__}.{type(obj).__qualname__} object"
 
 
 def _summary(obj: Any) -> str:
