@@ -159,3 +159,78 @@ def test_a_registered_mission_works_with_the_cli_and_the_bench(tmp_path, capsys)
     res = json.loads((tmp_path / "bench" / "results.json").read_text())
     assert len(res["cases"]) == 4
     assert all(c["status"] == "optimal" and c["within_tolerance"] for c in res["cases"])
+
+
+class Drift(ocp.OptimalControlProblem):
+    """x' = u + c with the shared parameter c, cost int u^2."""
+
+    def __init__(self, name, initial, final, t0, tf):
+        self.name = name
+        self.states = [ocp.Variable("x", -5, 5)]
+        self.controls = [ocp.Variable("u", -5, 5)]
+        self.parameters = [ocp.Variable("c", 0, 10, guess=3.0)]
+        self.initial, self.final, self.t0, self.tf = initial, final, t0, tf
+
+    def dynamics(self, x, u, t, p):
+        return ca.vertcat(u[0] + p[0])
+
+    def running_cost(self, x, u, t, p):
+        return u[0] ** 2
+
+
+class JumpMission(ocp.MultiPhaseProblem):
+    """x(0) = 0, a jump of +0.5 at the link, x(2) = 1.5; the times pinned by events.
+
+    The controls displace x by 1 over 2 s, so u + c = 0.5 throughout and
+    J(c) = 2 (0.5 - c)^2 + (c - 2)^2 (the mission term), minimal at c = 1: J* = 1.5,
+    x(tf_a) = 0.5 with tf_a = 1.
+    """
+
+    def __init__(self):
+        super().__init__(
+            phases={"a": Drift("a", {"x": 0.0}, {}, 0.0, ocp.FreeTime(0.0, 5.0, 1.2)),
+                    "b": Drift("b", {}, {"x": 1.5}, ocp.FreeTime(0.0, 5.0, 1.2), ocp.FreeTime(0.0, 5.0, 2.5))},
+            links=[ocp.Link("a", "b", jump={"x": 0.5})], parameters=[ocp.Variable("c", 0, 10, guess=3.0)])
+
+    def events(self, ends):
+        return [(ends["b"].tf - ends["a"].t0, 2.0, 2.0), (ends["a"].tf, 1.0, 1.0)]
+
+    def objective(self, ends):
+        return (ends.p["c"] - 2.0) ** 2
+
+
+@pytest.mark.parametrize("transcription", ["lg", "lgr", "trapezoidal", "hermite-simpson"])
+def test_jumps_shared_parameters_events_and_a_mission_objective(transcription):
+    sol = ocp.solve(JumpMission(), transcription=transcription, nodes=5, intervals=2)
+    assert sol.success
+    assert sol.objective == pytest.approx(1.5, rel=1e-8)
+    assert sol.parameters["c"] == pytest.approx(1.0, rel=1e-7)
+    for ph in sol.phases.values():
+        assert ph.parameters["c"] == pytest.approx(1.0, rel=1e-7)     # one shared value
+    a, b = sol.phases["a"], sol.phases["b"]
+    assert a.tf == pytest.approx(1.0, abs=1e-9) and b.tf == pytest.approx(2.0, abs=1e-9)
+    assert a.states["x"][-1] == pytest.approx(0.5, abs=1e-8)
+    assert b.states["x"][0] == pytest.approx(1.0, abs=1e-8)           # after the jump
+    v = sol.verify()
+    assert v["link_errors"]["a->b:x"] < 1e-10 and max(v["event_errors"].values()) < 1e-10
+    assert set(sol.extras["lam_links"]["a->b"]) == {"x", "time"}
+
+
+def test_transforms_apply_per_phase():
+    t = ocp.solve(two_legs(), transcription="lgr", nodes=6, intervals=4, transforms=["time-normalisation"])
+    assert t.success and t.final_time == pytest.approx(2.0, rel=1e-7)
+    # the links hold on the original time axis (the transform's times are parameters)
+    assert t.phases["brake"].t0 == pytest.approx(t.phases["accelerate"].tf, abs=1e-12)
+    assert [r["name"] for r in t.phases["brake"].transforms] == ["time-normalisation"]
+    c = ocp.solve(two_legs(), transcription="lgr", nodes=6, intervals=4, transforms=["terminal-conversion"])
+    assert c.success
+    assert [r["name"] for r in c.phases["brake"].transforms] == ["terminal-conversion"]
+    assert c.phases["accelerate"].transforms == []                    # the last phase only
+
+
+def test_guess_from_an_earlier_mission_solution():
+    first = ocp.solve(two_legs(), transcription="lgr", nodes=6, intervals=4)
+    again = ocp.solve(two_legs(), transcription="lg", nodes=8, intervals=3, guess=first)
+    cold = ocp.solve(two_legs(), transcription="lg", nodes=8, intervals=3)
+    assert again.success and again.final_time == pytest.approx(2.0, rel=1e-7)
+    assert again.stats["iterations"] < cold.stats["iterations"]

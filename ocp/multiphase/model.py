@@ -163,7 +163,11 @@ def compile_phase(mission, name: str, prob: OptimalControlProblem) -> ProblemMod
     try:
         return compile_problem(prob)
     except OcpError as exc:
-        raise type(exc)(f"{_where(mission)}, phase {name!r}: {exc}") from exc
+        msg = str(exc)
+        own = f"problem {getattr(prob, 'name', type(prob).__name__)!r}: "
+        if msg.startswith(own):          # the phase's problem name says less than the phase's
+            msg = msg[len(own):]
+        raise type(exc)(f"{_where(mission)}, phase {name!r}: {msg}") from exc
 
 
 def _links(mission, models: dict[str, ProblemModel]) -> list[LinkRows]:

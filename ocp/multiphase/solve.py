@@ -164,8 +164,8 @@ def ends_map(user: Any, transformed: Any) -> ca.Function | None:
                 "ends_of_base(t0, x0, tf, xf, p) method, as ocp.transforms.DerivedProblem does)")
         ends = (ends[0], ends[1][0:len(ux)], ends[2], ends[3][0:len(ux)], ends[4][0:len(upn)])
         break
-    return ca.Function("ends_map", [t0, x0, tf, xf, p], [ca.SX(ends[0]), ends[1], ca.SX(ends[2]),
-                                                          ends[3], ends[4]])
+    col = [ca.reshape(ca.SX(e), -1, 1) for e in ends]
+    return ca.Function("ends_map", [t0, x0, tf, xf, p], col)
 
 
 def _methods(mission: MultiPhaseProblem, mm: MissionModel, transcription, nodes, intervals, mesh, options):
