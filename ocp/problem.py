@@ -101,7 +101,30 @@ class Method:
     mesh: list[float] | None = None
 
 
-class OptimalControlProblem:
+class ProblemInfo:
+    """What every problem, single- or multi-phase, says about itself (for the library, the CLI
+    and the benchmark suite)."""
+
+    name: ClassVar[str] = "unnamed"
+    #: how the problem states its objective; ocpkit always minimises (see OptimalControlProblem)
+    sense: str = "min"
+    published_optimum: float | None = None
+    published_final_time: float | None = None
+    source: str = ""
+    tolerance: float = 1e-6
+    default_method: Method | None = None
+    description: str = ""
+
+    def objective_in_problem_sense(self, value: float) -> float:
+        """Convert the minimised objective back into the problem's own sense."""
+        return -value if self.sense == "max" else value
+
+    def settings(self) -> dict[str, Any]:
+        """The constructor settings of this instance (for reports and reproducibility)."""
+        return dict(getattr(self, "_settings", {}))
+
+
+class OptimalControlProblem(ProblemInfo):
     """Base class of every optimal control problem.
 
     Subclasses set the class (or instance) attributes and override the
@@ -127,7 +150,6 @@ class OptimalControlProblem:
         Reference optimum in the problem's own sense, with ``source``.
     """
 
-    name: ClassVar[str] = "unnamed"
     states: Sequence[Variable] = ()
     controls: Sequence[Variable] = ()
     parameters: Sequence[Variable] = ()
@@ -136,14 +158,7 @@ class OptimalControlProblem:
     t0: float | FreeTime = 0.0
     tf: float | FreeTime = 1.0
 
-    # Metadata used by the library, the CLI and the benchmark suite.
-    sense: str = "min"
-    published_optimum: float | None = None
-    published_final_time: float | None = None
-    source: str = ""
-    tolerance: float = 1e-6
-    default_method: Method | None = None
-    description: str = ""
+    # Metadata used by the library, the CLI and the benchmark suite (and those of ProblemInfo).
     plot_groups: Mapping[str, Sequence[str]] = {}
     trajectory_3d: Sequence[str] | None = None
 
@@ -187,10 +202,6 @@ class OptimalControlProblem:
         """Problem-specific validation run before transcription; raise on bad input."""
 
     # -- helpers -------------------------------------------------------------------------
-    def objective_in_problem_sense(self, value: float) -> float:
-        """Convert the minimised objective back into the problem's own sense."""
-        return -value if self.sense == "max" else value
-
     @property
     def state_names(self) -> list[str]:
         return [v.name for v in self.states]
@@ -202,10 +213,6 @@ class OptimalControlProblem:
     @property
     def parameter_names(self) -> list[str]:
         return [v.name for v in self.parameters]
-
-    def settings(self) -> dict[str, Any]:
-        """The constructor settings of this instance (for reports and reproducibility)."""
-        return dict(getattr(self, "_settings", {}))
 
     def __repr__(self) -> str:
         s = ", ".join(f"{k}={v!r}" for k, v in self.settings().items())

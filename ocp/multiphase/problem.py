@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping, Sequence
 
-from ..problem import Method, OptimalControlProblem, Variable
+from ..problem import OptimalControlProblem, ProblemInfo, Variable
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ class Link:
         return f"{self.a}->{self.b}"
 
 
-class MultiPhaseProblem:
+class MultiPhaseProblem(ProblemInfo):
     """An optimal control problem made of phases (see the module docstring).
 
     Parameters
@@ -103,13 +103,6 @@ class MultiPhaseProblem:
     phases: Mapping[str, OptimalControlProblem] | Sequence[tuple[str, OptimalControlProblem]] = {}
     links: Sequence[Link] | None = None
     parameters: Sequence[Variable] = ()
-    sense: str = "min"
-    published_optimum: float | None = None
-    published_final_time: float | None = None
-    source: str = ""
-    tolerance: float = 1e-6
-    default_method: Method | None = None
-    description: str = ""
 
     def __init__(self, phases=None, links=None, parameters=None, name: str | None = None,
                  sense: str | None = None):
@@ -141,17 +134,10 @@ class MultiPhaseProblem:
         """Mission-specific validation run before transcription; raise on bad input."""
 
     # -- helpers ------------------------------------------------------------------------
-    def objective_in_problem_sense(self, value: float) -> float:
-        return -value if self.sense == "max" else value
-
     @property
     def phase_names(self) -> list[str]:
         items = self.phases.items() if hasattr(self.phases, "items") else self.phases
         return [n for n, _ in items]
-
-    def settings(self) -> dict[str, Any]:
-        """The constructor settings of this instance (for reports and reproducibility)."""
-        return dict(getattr(self, "_settings", {}))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(phases={self.phase_names})"
