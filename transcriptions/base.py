@@ -184,7 +184,10 @@ class Transcription:
 
     # -- layout -----------------------------------------------------------------------
     def layout(self, model: ProblemModel) -> Layout:
-        schemes = [self.scheme(n) for n in self.degrees]
+        # one scheme per distinct degree (a scheme is a function of n only; computing it for every
+        # interval was 85 % of robot-arm's transcription time at 100 intervals)
+        by_degree = {n: self.scheme(n) for n in dict.fromkeys(self.degrees)}
+        schemes = [by_degree[n] for n in self.degrees]
         b = self.boundaries
         tau, ipoints, is_ctrl = [], [], []
         for k, sc in enumerate(schemes):
