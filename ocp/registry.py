@@ -54,6 +54,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "moon-lander": "problems.moon_lander:MoonLander",
         "catalyst-mixing": "problems.catalyst_mixing:CatalystMixing",
         "miser3": "problems.miser3:Miser3",
+        "goddard-three-phase": "problems.goddard_three_phase:GoddardThreePhase",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",
