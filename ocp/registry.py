@@ -55,6 +55,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "catalyst-mixing": "problems.catalyst_mixing:CatalystMixing",
         "miser3": "problems.miser3:Miser3",
         "goddard-three-phase": "problems.goddard_three_phase:GoddardThreePhase",
+        "finite-burn-orbit-raise": "problems.finite_burn_orbit_raise:FiniteBurnOrbitRaise",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",

@@ -80,3 +80,33 @@ def test_goddard_three_phase_reuses_the_single_phase_dynamics():
                                       np.asarray(single.dynamics(x, u, 0.0, []), float))
     with pytest.raises(ocp.ProblemDefinitionError, match="singular"):
         registry.get("problems", "goddard-three-phase")(singular="bang")
+
+
+# -- finite-burn-orbit-raise --------------------------------------------------------------
+
+def test_finite_burn_orbit_raise_default_method_reaches_the_published_optimum():
+    mission = registry.get("problems", "finite-burn-orbit-raise")()
+    sol = ocp.solve(mission)
+    assert sol.success, sol.message
+    assert mission.tolerance == 1e-6
+    assert _rel(sol.objective, mission.published_optimum) <= mission.tolerance
+    # Dymos' own assertion: 0.3995 with rtol 2e-3
+    assert sol.objective == pytest.approx(0.3995, rel=2e-3)
+    burn1, coast, burn2 = (sol.phases[n] for n in ("burn1", "coast", "burn2"))
+    # the final circular orbit
+    assert burn2.states["r"][-1] == pytest.approx(3.0, abs=1e-9)
+    assert burn2.states["vt"][-1] == pytest.approx(math.sqrt(1 / 3), abs=1e-9)
+    # the thrust acceleration continues from burn1 to burn2 across the coast
+    assert burn2.states["accel"][0] == pytest.approx(burn1.states["accel"][-1], abs=1e-9)
+    assert "accel" not in coast.states and not coast.control_names
+    v = sol.verify()
+    assert max(v["link_errors"].values()) < 1e-9
+    assert set(v["link_errors"]) >= {"burn1->burn2:accel", "coast->burn2:time"}
+
+
+def test_finite_burn_orbit_raise_agrees_across_transcriptions():
+    mission = registry.get("problems", "finite-burn-orbit-raise")()
+    sol = ocp.solve(mission, transcription={"burn1": "lg", "coast": "lgr", "burn2": "lg"}, nodes=20)
+    assert sol.success
+    assert _rel(sol.objective, mission.published_optimum) <= 1e-6
+    assert registry.get("problems", "finite-burn-orbit-raise")(r_target=2.5).published_optimum is None
