@@ -8,7 +8,7 @@ arc is a phase, with the dynamics and constants of :class:`problems.goddard.Godd
     singular  t1 <= t <= t2:  S(h, v, m) = m g - (1 + v/c) sigma v^2 exp(-h/h0) = 0
     coast     t2 <= t <= tf:  T = 0
 
-    maximise h(tf);  h(0) = v(0) = 0, m(0) = 3, m(t2) = 1 (the coast keeps m = 1)
+    maximise h(tf);  h(0) = v(0) = 0, m(0) = 3, m(t2) = 1, v(tf) = 0 (the apex)
 
 linked by the continuity of time, h, v and m.  On the singular surface ``S = 0``
 the thrust is the feedback law (Betts 10.369)::
@@ -19,19 +19,16 @@ which keeps ``dS/dt = 0``.
 
 Formulations of the singular arc (setting ``singular``)
 --------------------------------------------------------
-* ``"thrust-law"`` (default): the thrust is a control of the singular phase, held to
-  the singular law by the path equality ``T - T_s(h, v, m) = 0``, and the surface
-  condition ``S = 0`` is a boundary constraint at the phase's start (where the arc
-  begins).  The path equality pins every control value at every collocation point
-  and the start condition fixes t1, with any transcription.
-* ``"surface"`` (YAPSS ``goddard_problem_3_phase``): the path equality ``S = 0`` with
-  the thrust free in [0, T_max].  A state-only path equality is collocated only
-  where the transcription collocates, so the end of the arc that is not collocated
-  needs the condition as a boundary constraint: LG collocates neither end, LGR
-  (the GPOPS-II form used here) collocates the start but not the end.  With the
-  start condition only, LGR leaves one control value undetermined on the arc and
-  the NLP raises h_f above the true optimum (measured in docs/problems.md).  This
-  form therefore takes ``surface_ends``: which ends get the boundary constraint.
+* ``"surface"`` (default; YAPSS ``goddard_problem_3_phase``): the path equality ``S = 0``
+  with the thrust free in [0, T_max].  A state-only path equality holds where the
+  transcription collocates: LGR (the GPOPS-II form used here) collocates the arc's start
+  but not its end, LG neither.  ``surface_ends`` ("start", "end" or "start,end") adds the
+  condition as boundary rows at those ends; none is needed for the optimum (the optimal
+  arc starts on the surface of its own accord), measured in docs/problems.md.
+* ``"thrust-law"`` (Betts 10.47): the thrust is held to the singular law by the path
+  equality ``T - T_s(h, v, m) = 0`` and the surface condition ``S = 0`` is a boundary
+  constraint at the arc's start.  The path row pins every control value wherever the
+  transcription collocates and the start row fixes t1, with any transcription.
 
 Published optimum (benchmark-problems.md 6a: the PMP construction, identical to
 YAPSS to 12 digits): h_f = 18550.8718638 ft, t1 = 13.751270 s, t2 = 21.987363 s,
@@ -39,6 +36,8 @@ tf = 42.887912 s.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import casadi as ca
 import numpy as np
@@ -57,11 +56,11 @@ class GoddardArc(Goddard):
     Parameters
     ----------
     arc : {"boost", "singular", "coast"}
-    singular : {"thrust-law", "surface"}
+    singular : {"surface", "thrust-law"}
         The formulation of the singular arc (module docstring).
     surface_ends : tuple of {"start", "end"}
-        Where the surface condition is a boundary constraint (``singular="surface"`` only;
-        ``"thrust-law"`` always uses the start).
+        Where the surface condition is also a boundary constraint (``singular="surface"``
+        only; ``"thrust-law"`` always has it at the start).
     """
 
     def __init__(self, arc: str, singular: str = "surface", surface_ends=()):
@@ -75,10 +74,9 @@ class GoddardArc(Goddard):
         Tm = self.T_max
         lo, up = {"boost": (Tm, Tm), "singular": (0.0, Tm), "coast": (0.0, 0.0)}[arc]
         self.controls = [ocp.Variable("T", lo, up, unit="lbf", description="thrust")]
-        m_lo = 1.0
-        self.states = [ocp.Variable("h", 0.0, 30000.0, unit="ft"),
-                       ocp.Variable("v", 0.0, 15000.0, unit="ft/s", scale=1000.0),
-                       ocp.Variable("m", m_lo, 3.0, unit="slug")]
+        # Goddard 6a's states and bounds, with the final mass m = 1 as every phase's lower bound
+        h, v, m = self.states
+        self.states = [h, v, dataclasses.replace(m, lower=1.0)]
         if arc == "boost":
             self.initial, self.final = {"h": 0.0, "v": 0.0, "m": 3.0}, {}
             self.t0, self.tf = 0.0, ocp.FreeTime(1.0, 40.0, T1)
@@ -140,11 +138,17 @@ class GoddardThreePhase(ocp.MultiPhaseProblem):
         if singular not in ("thrust-law", "surface"):
             raise ocp.ProblemDefinitionError(
                 f"goddard-three-phase: singular must be 'thrust-law' or 'surface', got {singular!r}")
-        ends = tuple(s for s in str(surface_ends).replace("+", ",").split(",") if s)
+        if isinstance(surface_ends, (list, tuple)):
+            surface_ends = ",".join(surface_ends)
+        ends = tuple(s.strip() for s in str(surface_ends).split(",") if s.strip())
         bad = [e for e in ends if e not in ("start", "end")]
         if bad:
             raise ocp.ProblemDefinitionError(
                 f"goddard-three-phase: surface_ends takes 'start', 'end' or 'start,end', got {surface_ends!r}")
+        if ends and singular != "surface":
+            raise ocp.ProblemDefinitionError(
+                f"goddard-three-phase: surface_ends={surface_ends!r} applies to singular='surface' only; "
+                "the thrust-law form always has the surface condition at the arc's start")
         self._settings = {"singular": singular, "surface_ends": surface_ends}
         self.phases = {a: GoddardArc(a, singular, ends) for a in ("boost", "singular", "coast")}
         self.links = [ocp.Link("boost", "singular"), ocp.Link("singular", "coast")]

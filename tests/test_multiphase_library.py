@@ -60,8 +60,8 @@ def test_goddard_three_phase_singular_arc_with_lg_and_lgr(transcription, singula
 
 def test_goddard_three_phase_surface_row_where_lgr_collocates_is_redundant_but_harmless():
     """The surface condition as a boundary row at the arc's start duplicates LGR's path row at
-    its first (collocated) node: the rows are linearly dependent, IPOPT needs more
-    iterations, the optimum is still within the tier (measured -2.5e-9 at 10 nodes)."""
+    its first (collocated) node: the two rows are linearly dependent; IPOPT copes (measured
+    -2.8e-12 in 9 iterations at 10 nodes; docs/problems.md)."""
     mission = registry.get("problems", "goddard-three-phase")(singular="surface", surface_ends="start")
     sol = ocp.solve(mission, transcription="lgr", nodes=10, intervals=1)
     assert sol.success
@@ -80,6 +80,10 @@ def test_goddard_three_phase_reuses_the_single_phase_dynamics():
                                       np.asarray(single.dynamics(x, u, 0.0, []), float))
     with pytest.raises(ocp.ProblemDefinitionError, match="singular"):
         registry.get("problems", "goddard-three-phase")(singular="bang")
+    with pytest.raises(ocp.ProblemDefinitionError, match="surface_ends"):
+        registry.get("problems", "goddard-three-phase")(surface_ends="middle")
+    with pytest.raises(ocp.ProblemDefinitionError, match="applies to singular='surface' only"):
+        registry.get("problems", "goddard-three-phase")(singular="thrust-law", surface_ends="end")
 
 
 # -- finite-burn-orbit-raise --------------------------------------------------------------
@@ -110,3 +114,4 @@ def test_finite_burn_orbit_raise_agrees_across_transcriptions():
     assert sol.success
     assert _rel(sol.objective, mission.published_optimum) <= 1e-6
     assert registry.get("problems", "finite-burn-orbit-raise")(r_target=2.5).published_optimum is None
+
