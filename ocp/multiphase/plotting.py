@@ -90,8 +90,9 @@ def plot_mission(sol, directory) -> list[str]:
         first = next(iter(sol.phases.values()))
         ax.scatter(*(first.states[n][:1] for n in tri_names), c="g", s=30, label="start")
         ends = list(sol.phases.values())
-        for s in ends[:-1]:
-            ax.scatter(*(s.states[n][-1:] for n in tri_names), c="k", marker="^", s=40)
+        for k, s in enumerate(ends[:-1]):
+            ax.scatter(*(s.states[n][-1:] for n in tri_names), c="k", marker="^", s=40,
+                       label="phase ends" if k == 0 else None)
         ax.scatter(*(ends[-1].states[n][-1:] for n in tri_names), c="r", s=30, label="end")
         ax.set_xlabel(tri_names[0]); ax.set_ylabel(tri_names[1]); ax.set_zlabel(tri_names[2])
         ax.legend(fontsize=7)
