@@ -56,6 +56,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "miser3": "problems.miser3:Miser3",
         "goddard-three-phase": "problems.goddard_three_phase:GoddardThreePhase",
         "finite-burn-orbit-raise": "problems.finite_burn_orbit_raise:FiniteBurnOrbitRaise",
+        "quadrotor-waypoints": "problems.quadrotor_waypoints:QuadrotorWaypoints",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",

@@ -115,3 +115,59 @@ def test_finite_burn_orbit_raise_agrees_across_transcriptions():
     assert _rel(sol.objective, mission.published_optimum) <= 1e-6
     assert registry.get("problems", "finite-burn-orbit-raise")(r_target=2.5).published_optimum is None
 
+
+# -- quadrotor-waypoints ------------------------------------------------------------------
+
+def test_quadrotor_waypoints_default_method_flies_through_the_waypoints(tmp_path):
+    from problems.quadrotor import Quadrotor
+    from problems.quadrotor_waypoints import MESH_CONVERGED_TF
+
+    mission = registry.get("problems", "quadrotor-waypoints")()
+    for leg in mission.phases.values():
+        assert isinstance(leg, Quadrotor)            # the seed's dynamics and parameters
+    sol = ocp.solve(mission)
+    assert sol.success, sol.message
+    # a uniform mesh per leg: within the tier of the mesh-converged minimum time
+    assert _rel(sol.final_time, MESH_CONVERGED_TF) <= mission.tolerance
+    assert sol.objective == pytest.approx(sol.final_time, rel=1e-12)   # the last leg's tf
+    for leg, wp in (("leg1", mission.waypoints[0]), ("leg2", mission.waypoints[1]), ("leg3", mission.target)):
+        s = sol.phases[leg]
+        np.testing.assert_allclose([s.states[n][-1] for n in "xyz"], wp, atol=1e-9)
+    # at a waypoint only the position is fixed: the velocity passes through it (not zero),
+    # continuously
+    v = sol.verify()
+    assert max(v["link_errors"].values()) < 1e-8
+    assert abs(sol.phases["leg1"].states["vz"][-1]) > 1.0
+    paths = sol.plot(tmp_path)
+    assert any(p.endswith("trajectory_3d.png") for p in paths)
+
+
+def test_quadrotor_waypoints_refuse_a_waypoint_outside_the_box():
+    with pytest.raises(ocp.UnreachableTargetError, match="waypoint2"):
+        registry.get("problems", "quadrotor-waypoints")(waypoint2=(0.0, 150.0, 50.0))
+
+
+@pytest.mark.slow
+def test_quadrotor_waypoints_on_the_single_phase_optimum_reproduce_its_final_time():
+    """Waypoints on the refined single-phase optimum's path (at tf/3 and 2 tf/3): that path is
+    feasible for the three legs and the legs only add constraints, so the three-leg optimum
+    is the same path.  Both refined the way docs/mesh-refinement.md recommends for the
+    quadrotor (LG, tolerance 1e-6, control regularization 1e-2).  Measured: tf 12.5641831
+    (single) vs 12.5641854 (legs), rel 1.8e-7; J 12.63853173 vs 12.63853243, rel 5.5e-8; the
+    tf of the last mesh iterations moves by up to 2e-6 relative (the mesh error)."""
+    from problems.quadrotor import Quadrotor
+    from problems.quadrotor_waypoints import QuadrotorWaypoints
+
+    refine = {"transcription": "lg", "mesh_tolerance": 1e-6, "mesh_options": {"regularization": 1e-2}}
+    single = ocp.solve(Quadrotor(), **refine)
+    assert single.success and single.stats["mesh_converged"], single.message
+    tf = single.tf
+    at = single.interpolate(np.array([tf / 3.0, 2.0 * tf / 3.0]))["states"]
+    w1, w2 = (tuple(float(at[n][i]) for n in "xyz") for i in (0, 1))
+    sol = ocp.solve(QuadrotorWaypoints(waypoint1=w1, waypoint2=w2), **refine)
+    assert sol.success, sol.message
+    assert _rel(sol.final_time, tf) <= 5e-6
+    assert _rel(sol.objective, single.objective) <= 1e-6
+    # the legs end where the single-phase path passes the waypoints
+    assert sol.phases["leg1"].tf == pytest.approx(tf / 3.0, rel=1e-4)
+    assert sol.phases["leg2"].tf == pytest.approx(2.0 * tf / 3.0, rel=1e-4)
