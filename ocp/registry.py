@@ -54,6 +54,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "moon-lander": "problems.moon_lander:MoonLander",
         "catalyst-mixing": "problems.catalyst_mixing:CatalystMixing",
         "miser3": "problems.miser3:Miser3",
+        "launch-vehicle": "problems.launch_vehicle:LaunchVehicle",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",
