@@ -512,6 +512,7 @@ class PhaseMesh:
             return f"max_intervals ({opts.max_intervals}) would be exceeded"
         if sum(new_d) > opts.max_nodes:
             return f"max_nodes ({opts.max_nodes}) would be exceeded"
+        new_b, new_d, free, fixed = self._as_laid_out(new_b, new_d, free, fixed)
         self.free, self.fixed = free, fixed
         if opts.warm_start:
             self.guess = guess_from_solution(sol, _scheme_points(self.tcls, self.t_opts, new_d, new_b))
@@ -520,6 +521,23 @@ class PhaseMesh:
                 self.multipliers = data
         self.boundaries, self.degrees = new_b, new_d
         return "refine"
+
+    def _as_laid_out(self, boundaries, degrees, free, fixed):
+        """The mesh in the intervals the transcription lays out (and the error estimate sees).
+
+        A segment transcription (trapezoidal, Hermite-Simpson) turns an interval
+        of degree ``d`` into ``d`` one-step segments, and the solution and its
+        interval errors come per segment; the mesh is then kept in segments
+        (free mesh points and fixed controls renumbered), so that the next
+        update pairs each error with its own interval.
+        """
+        tr = self.tcls(nodes=list(degrees), mesh=list(np.diff(boundaries)), **self.t_opts)
+        if len(tr.degrees) == len(degrees):
+            return boundaries, degrees, free, fixed
+        tb = np.asarray(tr.boundaries, float)
+        at = [int(np.argmin(np.abs(tb - b))) for b in boundaries]     # each boundary among the segments'
+        fixed_seg = {s: dict(d) for k, d in fixed.items() for s in range(at[k], at[k + 1])}
+        return tb, [int(d) for d in tr.degrees], [at[j] for j in free], fixed_seg
 
     def hold(self, sol) -> None:
         """Keep the mesh for the next solve (another phase refines), warm-started from ``sol``."""

@@ -176,3 +176,19 @@ def test_quadrotor_refinement_keeps_the_best_optimum():
     assert hist[1]["max_error"] < hist[0]["max_error"]
     assert all(abs(h["final_time"] - 12.563) < 2e-2 for h in hist)
     assert abs(sol.tf - 12.563) < 5e-3 and sol.success
+
+
+@pytest.mark.parametrize("problem,transcription,optimum", [
+    ("brachistochrone", "hermite-simpson", 1.80160312245), ("orbit-raising", "trapezoidal", 1.5252777)])
+def test_segment_transcriptions_refine_each_segment_on_its_own_error(problem, transcription, optimum):
+    # trapezoidal / Hermite-Simpson lay an interval of degree d out as d segments and estimate the
+    # error per segment: the mesh is kept in segments, so every error meets its own interval (before,
+    # the update read the first K of the errors: the refinement stalled, e.g. Hermite-Simpson on the
+    # brachistochrone at 5.9e-6 and on orbit raising at 4.1e-3 with the mesh unchanged)
+    sol = ocp.solve(problem, transcription=transcription, mesh_tolerance=1e-6, max_mesh_iterations=6)
+    assert sol.stats["mesh_converged"], sol.stats["mesh_stop_reason"]
+    for h in sol.mesh_history:
+        assert len(h["errors"]) == h["intervals"] == h["nodes"]
+    errs = [h["max_error"] for h in sol.mesh_history]
+    assert all(b < a for a, b in zip(errs, errs[1:]))
+    assert abs(sol.objective - optimum) / optimum < 1e-5
