@@ -48,13 +48,19 @@ N; burn times 75.2, 261, 700 s.  State bounds |x|, |y|, |z| <= 2 R_E,
 |vx|, |vy|, |vz| <= 10 km/s, |u_i| <= 1 (PSOPT).
 
 Optimum: m(tf) = 7529.712287 kg (YAPSS test, rel. 1e-8, LG/LGR/LGL);
-PSOPT 7529.661 kg with tf = 924.14 s on its fixed Chebyshev mesh.
+PSOPT 7529.661 kg with tf = 924.14 s on its fixed Chebyshev mesh.  Measured
+(benchmarks/launch_vehicle.py, docs/problems.md): the default, LGR 2
+intervals x 10 nodes per phase (829 variables), gives 7529.7122960 kg (1.2e-9
+from YAPSS, 3.5e-12 from this model's converged 7529.712296, which LGR and LG
+10 x 10 per phase agree on to 4e-11), tf = 924.1392 s, in 25 IPOPT
+iterations; tier 1e-6.
 
-The NLP has another local optimum, m(tf) = 7270.7 kg, that a crude guess
-(each phase constant at its launch or target state, as the PSOPT and GPOPS-II
-examples do) reaches on a coarse mesh.  :meth:`LaunchVehicle.guess` is built
-physically instead; see its docstring and docs/problems.md for what was
-measured.
+Issue #16 reports a local optimum at m(tf) = 7270.7 kg that a crude guess
+reaches on a coarse mesh.  With these events it was not reproduced from any
+of about 80 guesses and meshes tried; the classical ``acos`` elements without
+quadrant checks, however, accept the mirrored perigee 360 - 130.5 deg and fail
+from a constant guess (docs/problems.md).  :meth:`LaunchVehicle.guess` is the
+model flown with a pitch program.
 """
 
 from __future__ import annotations
@@ -278,13 +284,13 @@ class LaunchVehicle(ocp.MultiPhaseProblem):
 
         From the launch state through the four phases (1 s steps), with the
         mass drops at the phase ends and stage 2 burning to depletion (tf =
-        961 s).  The flight misses the target orbit (it ends at about 570 km
-        and 8.8 km/s, short of the 10.26 km/s at the 180 km perigee), but it
+        961 s).  The flight misses the target orbit (it ends at 560 km
+        and 9.34 km/s, short of the 10.26 km/s at the 180 km perigee), but it
         is a trajectory of the model with |u| = 1, above the ground
         everywhere, so the NLP starts with its defects at the integration
-        error and only the orbit and the optimality to find.  Every guess
-        tried reached 7529.7 kg; this one needs the fewest iterations
-        (docs/problems.md).
+        error and only the orbit and the optimality to find.  It needs fewer
+        iterations than the guesses of the sources (docs/problems.md: 25
+        against 68 and 33 on the default mesh).
         """
         if getattr(self, "_guess", None) is not None:
             return self._guess
