@@ -57,6 +57,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "goddard-three-phase": "problems.goddard_three_phase:GoddardThreePhase",
         "finite-burn-orbit-raise": "problems.finite_burn_orbit_raise:FiniteBurnOrbitRaise",
         "quadrotor-waypoints": "problems.quadrotor_waypoints:QuadrotorWaypoints",
+        "launch-vehicle": "problems.launch_vehicle:LaunchVehicle",
     },
     "transforms": {
         "terminal-conversion": "ocp.transforms.terminal:TerminalConstraintConversion",
