@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import BoundsError, EvaluationError, ProblemDefinitionError, UnreachableTargetError
+from .named import named
 from .problem import FreeTime, OptimalControlProblem, Variable
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-\.]*$")
@@ -407,7 +408,19 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
     T0, TF = ca.SX.sym("t0"), ca.SX.sym("tf")
     X0, XF = ca.SX.sym("x0", nx), ca.SX.sym("xf", nx)
 
-    f = _as_sx(problem, "dynamics", _call(problem, "dynamics", x, u, t, p), "the state derivative")
+    def xu(method: str) -> tuple:
+        # the arguments of a method of (x, u, t, p), readable by name (x["v"], x.v) as well
+        w = f"{where}, {method}()"
+        return (named(x, xs, "the states", w), named(u, us, "the controls", w), t,
+                named(p, ps, "the parameters", w))
+
+    def bd(method: str) -> tuple:
+        # the arguments of a method of (t0, x0, tf, xf, p)
+        w = f"{where}, {method}()"
+        return (T0, named(X0, xs, "the states (x0)", w), TF, named(XF, xs, "the states (xf)", w),
+                named(p, ps, "the parameters", w))
+
+    f = _as_sx(problem, "dynamics", _call(problem, "dynamics", *xu("dynamics")), "the state derivative")
     if f.shape[0] != nx:
         raise EvaluationError(
             f"{where}: dynamics() returned {f.shape[0]} components but the problem has "
@@ -417,18 +430,18 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
     bd_args, bd_names = [T0, X0, TF, XF, p], ["t0", "x0", "tf", "xf", "p"]
     F = _function(problem, "dynamics", xu_args, xu_names, f)
 
-    Lexpr = _scalar(problem, "running_cost", _call(problem, "running_cost", x, u, t, p))
+    Lexpr = _scalar(problem, "running_cost", _call(problem, "running_cost", *xu("running_cost")))
     L = None if Lexpr.is_zero() else _function(problem, "running_cost", xu_args, xu_names, Lexpr)
-    Pexpr = _scalar(problem, "terminal_cost", _call(problem, "terminal_cost", T0, X0, TF, XF, p))
+    Pexpr = _scalar(problem, "terminal_cost", _call(problem, "terminal_cost", *bd("terminal_cost")))
     Phi = None if Pexpr.is_zero() else _function(problem, "terminal_cost", bd_args, bd_names, Pexpr)
     if L is None and Phi is None:
         pass  # a feasibility problem is allowed
 
     gx, glo, gup, glab = _constraint_list(problem, "path_constraints",
-                                          _call(problem, "path_constraints", x, u, t, p))
+                                          _call(problem, "path_constraints", *xu("path_constraints")))
     G = _function(problem, "path_constraints", xu_args, xu_names, ca.vertcat(*gx)) if gx else None
     ex, elo, eup, elab = _constraint_list(problem, "boundary_constraints",
-                                          _call(problem, "boundary_constraints", T0, X0, TF, XF, p))
+                                          _call(problem, "boundary_constraints", *bd("boundary_constraints")))
     E = _function(problem, "boundary_constraints", bd_args, bd_names, ca.vertcat(*ex)) if ex else None
 
     return ProblemModel(

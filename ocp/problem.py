@@ -13,7 +13,7 @@ CasADi operations::
         tf = ocp.FreeTime(lower=0.5, upper=10.0, guess=3.0)
 
         def dynamics(self, x, u, t, p):
-            return ca.vertcat(x[1], u[0])
+            return ca.vertcat(x.v, u.u)   # x["v"] and x[1] work too
 
         def terminal_cost(self, t0, x0, tf, xf, p):
             return tf
@@ -129,7 +129,13 @@ class OptimalControlProblem(ProblemInfo):
 
     Subclasses set the class (or instance) attributes and override the
     methods they need.  Every method receives CasADi column vectors ``x``,
-    ``u``, ``p`` in declaration order and a scalar time ``t``.
+    ``u``, ``p`` (and ``x0``, ``xf``) in declaration order and a scalar time
+    ``t``.  Their entries can be read by position (``x[1]``) or by the
+    declared name (``x["v"]`` or ``x.v``; :class:`ocp.named.NamedSX`); a name
+    that is not declared raises a :class:`~ocp.errors.ProblemDefinitionError`
+    naming the problem, the method and the valid names.  A name that is also
+    an attribute of ``casadi.SX`` (``T``, ``shape``, ``size``, ...) reads the
+    SX attribute with the dot: write ``x["T"]`` for a state called ``T``.
 
     Attributes
     ----------

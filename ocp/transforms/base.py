@@ -27,6 +27,7 @@ import dataclasses
 from typing import Any, Sequence
 
 from ..errors import ProblemDefinitionError
+from ..named import NamedSX, named
 from ..problem import OptimalControlProblem
 
 #: problem attributes a derived problem copies from its base
@@ -135,8 +136,16 @@ class DerivedProblem(OptimalControlProblem):
         self._settings = base.settings()
 
     def base_p(self, p):
-        """The base problem's static parameters (the first entries of ``p``)."""
-        return p[0:self.n_base_parameters]
+        """The base problem's static parameters (the first entries of ``p``).
+
+        When ``p`` is readable by name (:class:`ocp.named.NamedSX`, as the
+        framework passes it), so is the slice, with the base's parameter names.
+        """
+        k = self.n_base_parameters
+        sub = p[0:k]
+        if isinstance(p, NamedSX):
+            return named(sub, p.names[:k], "the parameters", p._ocp_where)
+        return sub
 
     def ends_of_base(self, t0, x0, tf, xf, p):
         """The base problem's ends ``(t0, x0, tf, xf, p)`` as expressions of this problem's.
