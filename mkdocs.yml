@@ -57,6 +57,7 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Writing and re-solving problems: writing-problems.md
   - Concepts: concepts.md
   - Architecture: architecture.md
   - The quadrotor: quadrotor.md

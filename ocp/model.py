@@ -73,6 +73,11 @@ class ProblemModel:
     boundary_up: np.ndarray
     boundary_labels: list[str]
     extras: dict = field(default_factory=dict)
+    #: lo <= int_{t0}^{tf} integral(x, u, t, p) dt <= up (``integral_constraints``)
+    integral: ca.Function | None = None
+    integral_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    integral_up: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    integral_labels: list[str] = field(default_factory=list)
 
     @property
     def nx(self) -> int:
@@ -93,6 +98,10 @@ class ProblemModel:
     @property
     def n_boundary(self) -> int:
         return len(self.boundary_lo)
+
+    @property
+    def n_integral(self) -> int:
+        return len(self.integral_lo)
 
 
 def _where(problem: OptimalControlProblem) -> str:
@@ -238,6 +247,72 @@ def _time_spec(problem, attr: str) -> TimeSpec:
     return TimeSpec(v, v, v, v)
 
 
+#: The methods the framework calls on a problem (everything else is the user's own helper).
+HOOKS = ("dynamics", "running_cost", "terminal_cost", "path_constraints", "boundary_constraints",
+         "integral_constraints", "guess", "check")
+
+
+def _edit_distance(a: str, b: str) -> int:
+    """Optimal-string-alignment distance (insertions, deletions, substitutions, transpositions)."""
+    d = [[i + j if i * j == 0 else 0 for j in range(len(b) + 1)] for i in range(len(a) + 1)]
+    for i in range(1, len(a) + 1):
+        for j in range(1, len(b) + 1):
+            d[i][j] = min(d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] != b[j - 1]))
+            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
+                d[i][j] = min(d[i][j], d[i - 2][j - 2] + 1)
+    return d[len(a)][len(b)]
+
+
+def resembled_hook(name: str) -> str | None:
+    """The hook (:data:`HOOKS`) that ``name`` looks like a misspelling of, or None.
+
+    The rule (documented in docs/getting-started.md): a public method name that is not
+    itself a hook resembles one when, ignoring case, ``_`` and ``-``, it is the hook, the
+    hook with or without a final ``s`` (``path_constraint``, ``dynamic``), the hook's words
+    in another order (``cost_running``), or within an edit distance of 1 (hooks of 6 to 12
+    characters: ``dynamcis``) or 2 (longer hooks: ``boundry_constraints``,
+    ``integral_constriants``); for the short hooks ``guess`` and ``check`` only a letter
+    missing, added or swapped counts (``chek``, ``guesss``), not a replaced one (``guest``).
+    Names starting with ``_`` are never checked.
+    """
+    if name.startswith("_") or name in HOOKS:
+        return None
+
+    def norm(s: str) -> str:
+        return s.lower().replace("_", "").replace("-", "")
+
+    n = norm(name)
+    words = sorted(w for w in name.lower().replace("-", "_").split("_") if w)
+    for hook in HOOKS:
+        h = norm(hook)
+        if n == h or n.rstrip("s") == h.rstrip("s") or words == sorted(hook.split("_")):
+            return hook
+        dist = _edit_distance(n, h)
+        if len(h) <= 5:      # guess, check: one letter missing, doubled or swapped, not replaced
+            if dist == 1 and (len(n) != len(h) or sorted(n) == sorted(h)):
+                return hook
+        elif dist <= (1 if len(hook) <= 12 else 2):
+            return hook
+    return None
+
+
+def _check_method_names(problem) -> None:
+    """A method that looks like a misspelt hook is an error, not a silently unused method."""
+    known = set(dir(OptimalControlProblem))
+    names = set(n for n in dir(type(problem)) if n not in known)
+    names |= set(n for n, v in vars(problem).items() if callable(v) and n not in known)
+    for name in sorted(names):
+        if not callable(getattr(problem, name, None)):
+            continue
+        hook = resembled_hook(name)
+        if hook is not None:
+            raise ProblemDefinitionError(
+                f"{_where(problem)} defines {name}(), which the framework never calls; did you mean "
+                f"{hook}()? The problem methods are: {', '.join(HOOKS)}. Rename it, or start the "
+                f"name of a helper method with '_' (e.g. _{name})"
+            )
+
+
 def _call(problem, method: str, *args):
     where = _where(problem)
     try:
@@ -371,6 +446,7 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
             f"expected an ocp.OptimalControlProblem, got {type(problem).__name__}"
         )
     where = _where(problem)
+    _check_method_names(problem)
     seen: dict[str, str] = {}
     x_lo, x_up, x_sc = _check_variables(problem, "states", problem.states, seen)
     u_lo, u_up, u_sc = _check_variables(problem, "controls", problem.controls, seen)
@@ -443,6 +519,9 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
     ex, elo, eup, elab = _constraint_list(problem, "boundary_constraints",
                                           _call(problem, "boundary_constraints", *bd("boundary_constraints")))
     E = _function(problem, "boundary_constraints", bd_args, bd_names, ca.vertcat(*ex)) if ex else None
+    qx, qlo, qup, qlab = _constraint_list(problem, "integral_constraints",
+                                          _call(problem, "integral_constraints", *xu("integral_constraints")))
+    Q = _function(problem, "integral_constraints", xu_args, xu_names, ca.vertcat(*qx)) if qx else None
 
     return ProblemModel(
         problem=problem, name=getattr(problem, "name", type(problem).__name__),
@@ -453,12 +532,17 @@ def compile_problem(problem: OptimalControlProblem) -> ProblemModel:
         t0=t0, tf=tf, dynamics=F, running_cost=L, terminal_cost=Phi,
         path=G, path_lo=np.array(glo, float), path_up=np.array(gup, float), path_labels=glab,
         boundary=E, boundary_lo=np.array(elo, float), boundary_up=np.array(eup, float),
-        boundary_labels=elab,
+        boundary_labels=elab, integral=Q, integral_lo=np.array(qlo, float),
+        integral_up=np.array(qup, float), integral_labels=qlab,
     )
 
 
-def hamiltonian_function(model: ProblemModel) -> ca.Function:
-    """H(x, u, t, p, lam) = L + lam^T f, a CasADi function (used for optimality checks)."""
+def hamiltonian_function(model: ProblemModel, integral_multipliers=None) -> ca.Function:
+    """H(x, u, t, p, lam) = L + lam^T f (+ nu^T q), a CasADi function (used for optimality checks).
+
+    ``integral_multipliers`` (``sol.extras["lam_integral"]``) add the integral
+    constraints' term ``nu^T q(x, u, t, p)``, constant multipliers of integrands.
+    """
     x = ca.SX.sym("x", model.nx)
     u = ca.SX.sym("u", model.nu)
     p = ca.SX.sym("p", model.np_)
@@ -467,6 +551,9 @@ def hamiltonian_function(model: ProblemModel) -> ca.Function:
     H = ca.dot(lam, model.dynamics(x, u, t, p))
     if model.running_cost is not None:
         H = H + model.running_cost(x, u, t, p)
+    nu = np.asarray(integral_multipliers if integral_multipliers is not None else [], float).reshape(-1)
+    if getattr(model, "integral", None) is not None and nu.size == model.n_integral:
+        H = H + ca.dot(ca.DM(nu), model.integral(x, u, t, p))
     return ca.Function("hamiltonian", [x, u, t, p, lam], [H])
 
 

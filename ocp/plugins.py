@@ -266,8 +266,15 @@ def transcribe(tr: Any, model: Any, guess: dict | None = None) -> Any:
         An object with an ``nlp`` attribute (:class:`ocp.nlp.NLP`) and a
         ``solution(result, wall_time=...)`` method.
     """
+    from .errors import MethodOptionError
     from .nlp import NLP
 
+    if getattr(model, "integral", None) is not None and not getattr(tr, "supports_integral_constraints", False):
+        raise MethodOptionError(
+            f"problem {model.name!r} has integral constraints, which {origin(tr, 'transcriptions')} "
+            "does not declare to handle (class attribute supports_integral_constraints = True); "
+            "use a transcription derived from transcriptions.base.Transcription, e.g. 'lg'"
+        )
     tp = _call(tr, "transcriptions", "transcribe", tr.transcribe, model, guess)
     nlp = getattr(tp, "nlp", None)
     if not isinstance(nlp, NLP):

@@ -24,6 +24,7 @@ The problem is
     subject to x' = f(x, u, t, p),
                g_lo <= g(x, u, t, p) <= g_up            (path constraints)
                e_lo <= e(t0, x(t0), tf, x(tf), p) <= e_up (boundary constraints)
+               q_lo <= int_{t0}^{tf} q(x, u, t, p) dt <= q_up (integral constraints)
                variable bounds, fixed initial/final values.
 
 This module depends on numpy and casadi only.
@@ -190,6 +191,15 @@ class OptimalControlProblem(ProblemInfo):
 
     def boundary_constraints(self, t0, x0, tf, xf, p) -> list[tuple[Any, float, float]]:
         """Boundary constraints as a list of ``(expression, lower, upper)``; default none."""
+        return []
+
+    def integral_constraints(self, x, u, t, p) -> list[tuple[Any, float, float]]:
+        """Integral constraints as a list of ``(expression, lower, upper)``; default none.
+
+        Each item means ``lower <= int_{t0}^{tf} expression dt <= upper``.  Every
+        transcription integrates the expression with its own quadrature (the one of
+        the running cost); the multipliers are in ``sol.extras["lam_integral"]``.
+        """
         return []
 
     def guess(self) -> Mapping[str, Any] | None:

@@ -274,13 +274,15 @@ class Solution:
         with a free final time it equals ``-dPhi/dtf``: 0 for a Lagrange-form
         minimum-time problem (``J = int 1 dt``), -1 for ``terminal_cost = tf``.
         Path-constraint terms ``mu^T c`` vanish by complementarity
-        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points).
+        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points);
+        integral constraints add ``nu^T q`` with their constant multipliers
+        ``extras["lam_integral"]``.
         """
         if self.costate_values is None or self._model is None:
             return None
         from .model import hamiltonian_function
 
-        H = hamiltonian_function(self._model)
+        H = hamiltonian_function(self._model, self.extras.get("lam_integral"))
         c = self.colloc_index
         n = len(c)
         P = np.tile(self.parameter_values[:, None], (1, n))

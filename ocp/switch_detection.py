@@ -123,7 +123,7 @@ def switching_functions(sol) -> np.ndarray | None:
 
     x = ca.SX.sym("x", model.nx); u = ca.SX.sym("u", model.nu)
     t = ca.SX.sym("t"); p = ca.SX.sym("p", model.np_); lam = ca.SX.sym("lam", model.nx)
-    H = hamiltonian_function(model)(x, u, t, p, lam)
+    H = hamiltonian_function(model, sol.extras.get("lam_integral"))(x, u, t, p, lam)
     dH = ca.Function("dHdu", [x, u, t, p, lam], [ca.jacobian(H, u).T])
     c = sol.colloc_index
     n = len(c)

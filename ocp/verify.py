@@ -8,6 +8,10 @@ Three numbers every solve reports:
   the state/control bounds at the nodes, each divided by max(1, |bound|) (so a
   bound of 5.6e5 violated by IPOPT's relative bound relaxation of 1e-8 reads
   1e-8, not 5.6e-3);
+* ``integral_violation`` (problems with integral constraints): the largest
+  violation of ``lo <= int q dt <= up`` with the integrals computed by
+  :func:`integral_values` (Gauss-Legendre on the solution's interpolants, not the
+  transcription's quadrature); ``integral_values`` holds the integrals;
 * ``propagation_error``: the dynamics integrated with
   :func:`scipy.integrate.solve_ivp` (DOP853) from the transcribed initial state
   under the control interpolant, interval by interval, compared with the
@@ -70,6 +74,10 @@ def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[
         g = np.asarray(model.path.map(n)(X[c].T, sol.control_values_colloc.T, sol.t[c][None, :], Pm), float)
         pv.append(float(_violation(g, model.path_lo[:, None], model.path_up[:, None], True).max(initial=0.0)))
     out["max_path_violation"] = max(pv)
+    if getattr(model, "integral", None) is not None:
+        q = integral_values(sol, model)
+        out["integral_values"] = {lab: float(v) for lab, v in zip(model.integral_labels, q)}
+        out["integral_violation"] = float(_violation(q, model.integral_lo, model.integral_up).max(initial=0.0))
 
     # propagation
     F = model.dynamics
@@ -109,3 +117,31 @@ def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[
         out["propagation_message"] = message
     out["propagation_rhs_evaluations"] = n_rhs
     return out
+
+
+def integral_values(sol, model, extra_points: int = 4) -> np.ndarray:
+    """``int_{t0}^{tf} q dt`` of the integral constraints on the solution's interpolants.
+
+    Gauss-Legendre on every segment with ``extra_points`` more points than the
+    segment's state or control interpolant has (exact for the polynomials
+    themselves, so what remains is the integrand's own nonlinearity).
+    """
+    from transcriptions.nodes import legendre_gauss
+
+    ts, ws = [], []
+    for seg in sol.segments:
+        if seg.t_end <= seg.t_start:
+            continue
+        n = max(len(seg.state_times), len(seg.control_times)) + int(extra_points)
+        x, w = legendre_gauss(n)
+        h = 0.5 * (seg.t_end - seg.t_start)
+        ts.append(seg.t_start + (x + 1.0) * h)
+        ws.append(w * h)
+    t, w = np.concatenate(ts), np.concatenate(ws)
+    v = sol.interpolate(t)
+    n = len(t)
+    P = np.asarray(sol.parameter_values, float)
+    Pm = np.tile(P[:, None], (1, n)) if len(P) else np.zeros((0, n))
+    U = v["controls_array"].T if model.nu else np.zeros((0, n))
+    q = np.asarray(model.integral.map(n)(v["states_array"].T, U, t[None, :], Pm), float)
+    return q @ w

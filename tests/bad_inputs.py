@@ -18,6 +18,7 @@ import numpy as np
 import ocp
 from ocp.errors import (BoundsError, EvaluationError, MethodOptionError, ProblemDefinitionError,
                         SolutionFileError, UnknownNameError, UnreachableTargetError)
+from ocp.named import UnknownEntryError
 from ocp.nlp import NLPResult
 from ocp.params import ParamError
 from solvers.base import Backend
@@ -176,6 +177,15 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
           ("objective is inf", "initial guess")),
         C("mx-symbol", "dynamics builds its own MX symbol",
           solve(make(dynamics=lambda s, x, u, t, p: ca.MX.sym("y", 2))), EvaluationError, ("MX",)),
+        C("wrong-name", "dynamics reads x['speed'], not a state name",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.vertcat(x["speed"], u.u))), UnknownEntryError,
+          ("problem 'di', dynamics()", "'speed' is not one of the states", "the names are: x, v")),
+        C("typo-hook", "a method path_constraint (the hook is path_constraints)",
+          solve(make(path_constraint=lambda s, x, u, t, p: [(x.x, 0, 1)])), ProblemDefinitionError,
+          ("defines path_constraint()", "did you mean path_constraints()?", "_path_constraint")),
+        C("integral-inverted", "integral constraint lower > upper",
+          solve(make(integral_constraints=lambda s, x, u, t, p: [(u.u ** 2, 1.0, 0.0)])), BoundsError,
+          ("integral_constraints()", "lower bound")),
         C("not-a-problem", "solve(object())", solve(object()), ProblemDefinitionError,
           ("expected an ocp.OptimalControlProblem",)),
         # -- method options and solve arguments ------------------------------------------------

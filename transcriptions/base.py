@@ -108,6 +108,7 @@ class Layout:
     defect_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (nx, n_defects) rows in g
     path_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))    # (n_path, n_colloc)
     boundary_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    integral_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     defect_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     # free mesh points: boundary ids (1..K-1) that are decision variables, their V indices and
     # tau bounds, and the linear maps tau = tau_map @ b, frac_c = frac_map @ b (b: all K+1 boundaries)
@@ -138,6 +139,8 @@ class Transcription:
     min_nodes: int = 1
     #: options this transcription accepts (name -> default)
     option_defaults: dict[str, Any] = {"scale": True}
+    #: the shared assembly integrates ``integral_constraints`` (a capability the front end checks)
+    supports_integral_constraints: bool = True
 
     def __init__(self, nodes: int | Sequence[int] | None = None, intervals: int = 1,
                  mesh: Sequence[float] | None = None, **options: Any):
@@ -464,6 +467,25 @@ class Transcription:
                 gsc.append(np.array([1.0]))
                 row += 1
             wq = _free_quadrature(lay, lay.boundaries)
+        integral_rows = np.zeros(0, int)
+        if model.integral is not None:
+            # lo <= int_{t0}^{tf} q dt <= up with the running cost's quadrature
+            if not nc:
+                raise MethodOptionError(
+                    f"problem {model.name!r}: transcription {self.name!r} has no collocation points "
+                    "to integrate the integral constraints on")
+            ni = model.n_integral
+            Qc = model.integral.map(nc)(Xc, U, tc, Prep)                # ni x nc
+            Q = half * ca.mtimes(Qc, (ca.DM(w0) * fc_sym) if free else ca.DM(wq))
+            tcg = t0g + (tfg - t0g) * (lay.tau[lay.colloc] + 1) * 0.5
+            qv = at_guess(model.integral.map(nc), Xg[:, lay.colloc], Ug, tcg[None, :],
+                          np.tile(Pg[:, None], (1, nc))) @ wq * (tfg - t0g) * 0.5
+            qs = (constraint_scale(model.integral_lo, model.integral_up, np.abs(qv).reshape(-1))
+                  if use_scale else np.ones(ni))
+            g_parts.append(Q / ca.DM(qs))
+            lbg.append(model.integral_lo / qs); ubg.append(model.integral_up / qs); gsc.append(qs)
+            integral_rows = row + np.arange(ni)
+            row += ni
 
         # objective
         J = S(0)
@@ -489,6 +511,7 @@ class Transcription:
             meta={"transcription": self.name, "problem": model.name},
         )
         lay.defect_rows, lay.path_rows, lay.boundary_rows = defect_rows, path_rows, boundary_rows
+        lay.integral_rows = integral_rows
         lay.defect_interval = np.asarray(defect_interval, int)
         build = time.perf_counter() - t_start
         return TranscribedProblem(self, model, lay, nlp, wq, build)
@@ -609,6 +632,8 @@ class TranscribedProblem:
         if lam_g is not None:
             sol.extras["lam_path"] = lam_g[lay.path_rows].T.copy() if lay.path_rows.size else np.zeros((len(lay.colloc), 0))
             sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
+            # one multiplier per integral constraint (L = J + lam^T (int q dt) + ..., physical units)
+            sol.extras["lam_integral"] = lam_g[lay.integral_rows].copy() if lay.integral_rows.size else np.zeros(0)
             # mu(t) of the augmented Hamiltonian L + lam^T f + mu^T c at the collocation points:
             # the NLP multiplier over the physical quadrature weight (dt of that point)
             dt_w = (tf - t0) * 0.5 * quadrature
@@ -725,7 +750,7 @@ def _check_guess_finite(model: ProblemModel, X, U, P, t0, tf, lay: Layout) -> No
     Pm = np.tile(P[:, None], (1, nc)) if len(P) else np.zeros((0, nc))
     Xc = X[:, lay.colloc]
     checks = [("dynamics", model.dynamics), ("running_cost", model.running_cost),
-              ("path_constraints", model.path)]
+              ("path_constraints", model.path), ("integral_constraints", model.integral)]
     for name, fun in checks:
         if fun is None:
             continue

@@ -10,9 +10,9 @@ but each kind is a function of time times a mesh quantity:
 * path-constraint multipliers and bound multipliers of controls (and of states at
   collocation points): a density ``mu(t)`` times the physical quadrature weight
   ``dt_c = (t_f - t_0)/2 * w_c`` of their point;
-* boundary-constraint multipliers, the multipliers of the fixed initial/final
-  states, of ``t0``, ``tf`` and the parameters: point quantities, one per NLP entry
-  on every mesh.
+* boundary-constraint and integral-constraint multipliers, the multipliers of the
+  fixed initial/final states, of ``t0``, ``tf`` and the parameters: point quantities,
+  one per NLP entry on every mesh.
 
 :func:`multiplier_data` extracts these functions (sampled at the old mesh's
 normalised times ``tau``) from a solved :class:`~transcriptions.base.TranscribedProblem`;
@@ -75,6 +75,7 @@ def multiplier_data(tp, lam_g_phys: np.ndarray, lam_x_phys: np.ndarray, t0: floa
         "control_density": (lam_x[lay.u_index] / safe[None, :]) if model.nu else None,
         "state_density": lam_x[lay.x_index[:, lay.colloc]] / safe[None, :],
         "boundary": lam_g_phys[lay.boundary_rows].copy() if lay.boundary_rows.size else None,
+        "integral": lam_g_phys[lay.integral_rows].copy() if getattr(lay, "integral_rows", np.zeros(0)).size else None,
         "x_initial": lam_x[lay.x_index[:, 0]].copy(),
         "x_final": lam_x[lay.x_index[:, -1]].copy(),
         "t0": float(lam_x[lay.t0_index]) if lay.t0_index is not None else None,
@@ -147,6 +148,9 @@ def initial_multipliers(tp, data: dict[str, Any]) -> tuple[np.ndarray, np.ndarra
     if lay.boundary_rows.size and data.get("boundary") is not None \
             and len(data["boundary"]) == len(lay.boundary_rows):
         lam_g[lay.boundary_rows] = data["boundary"]
+    rows = getattr(lay, "integral_rows", np.zeros(0, int))
+    if rows.size and data.get("integral") is not None and len(data["integral"]) == len(rows):
+        lam_g[rows] = data["integral"]
     if model.nu and data.get("control_density") is not None:
         lam_x[lay.u_index] = _interp_rows(tau_c, data["tau_colloc"], data["control_density"]) * dt_w[None, :]
     lam_x[lay.x_index[:, lay.colloc]] = _interp_rows(tau_c, data["tau_colloc"], data["state_density"]) * dt_w[None, :]

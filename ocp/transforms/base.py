@@ -173,6 +173,9 @@ class DerivedProblem(OptimalControlProblem):
     def boundary_constraints(self, t0, x0, tf, xf, p):
         return list(self.base.boundary_constraints(t0, x0, tf, xf, self.base_p(p)) or [])
 
+    def integral_constraints(self, x, u, t, p):
+        return list(self.base.integral_constraints(x, u, t, self.base_p(p)) or [])
+
     def guess(self):
         return self.base.guess()
 

@@ -5,6 +5,7 @@ problem on the fixed interval ``s in [0, 1]`` with
 
     t = t0 + (tf - t0) s,   dx/ds = (tf - t0) f(x, u, t, p),
     J = Phi(t0, x(0), tf, x(1), p) + int_0^1 (tf - t0) L(x, u, t, p) ds,
+    lo <= int_0^1 (tf - t0) q(x, u, t, p) ds <= up   (integral constraints),
 
 where each free time is a static parameter (``time.t0``, ``time.tf``) with the
 bounds and guess of its :class:`~ocp.FreeTime`.  (Eq. 5 maps to [-1, 1]; the
@@ -76,6 +77,11 @@ class NormalisedTimeProblem(DerivedProblem):
     def path_constraints(self, x, u, s, p):
         t, _ = self._t(s, p)
         return list(self.base.path_constraints(x, u, t, self.base_p(p)) or [])
+
+    def integral_constraints(self, x, u, s, p):
+        # int_{t0}^{tf} q dt = int_0^1 (tf - t0) q ds
+        t, span = self._t(s, p)
+        return [(span * e, lo, up) for e, lo, up in (self.base.integral_constraints(x, u, t, self.base_p(p)) or [])]
 
     def terminal_cost(self, s0, x0, s1, xf, p):
         T0, TF = self.times(p)
