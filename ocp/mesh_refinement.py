@@ -340,12 +340,9 @@ def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], bou
 
 def guess_from_solution(sol, tau: np.ndarray) -> dict[str, Any]:
     """A guess dict (Transcription.initial_guess format) from ``sol`` at normalised times ``tau``."""
-    t = sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5
-    v = sol.interpolate(t)
-    return {"t": t, "t0": float(sol.t0), "tf": float(sol.tf),
-            "states": {n: np.asarray(a) for n, a in v["states"].items()},
-            "controls": {n: np.asarray(a) for n, a in v["controls"].items()},
-            "parameters": dict(sol.parameters)}
+    from .guess import solution_guess
+
+    return solution_guess(sol, sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5)
 
 
 def make_options(mesh_tolerance: float, max_mesh_iterations: int | None, mesh_options: dict | None) -> MeshOptions:

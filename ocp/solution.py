@@ -306,6 +306,16 @@ class Solution:
             "n_constraints": int(self.stats.get("n_constraints", 0)),
         }
 
+    def as_guess(self, t=None, multipliers: bool = False) -> dict[str, Any]:
+        """This solution as an initial guess dict (see :func:`ocp.guess.solution_guess`).
+
+        ``ocp.solve(problem, guess=sol)`` does this itself; with ``warm_start=True`` it
+        also passes the multipliers (``multipliers=True`` here).
+        """
+        from .guess import solution_guess
+
+        return solution_guess(self, t, multipliers)
+
     def plot(self, directory) -> list[str]:
         """Write figures (states, controls; position/speed/3-D where the problem has them)."""
         from .plotting import plot_solution

@@ -11,6 +11,7 @@ from typing import Any, Callable, Sequence
 
 from . import plugins, registry
 from .errors import MethodOptionError, ProblemDefinitionError, UnknownNameError
+from .guess import front_end_guess
 from .model import compile_problem
 from .progress import GuardedProgress, interrupted_result
 from .problem import OptimalControlProblem
@@ -114,7 +115,7 @@ def resolve_transforms(transforms: Sequence[Any] | None) -> list:
 def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
           solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
           options: dict | None = None, transcription_options: dict | None = None,
-          transforms: Sequence[Any] | None = None, guess: dict | None = None,
+          transforms: Sequence[Any] | None = None, guess: Any = None,
           progress: Callable[[int, float, float, dict], None] | None = None,
           verify: bool = True, mesh_tolerance: float | None = None,
           max_mesh_iterations: int | None = None, mesh_options: dict | None = None,
@@ -142,8 +143,14 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         Transcription options (e.g. ``{"scale": False}``).
     transforms : sequence, optional
         Problem transforms applied before transcription, inverted after.
-    guess : dict, optional
-        Initial guess overriding ``problem.guess()`` (same format).
+    guess : dict or Solution, optional
+        Initial guess overriding ``problem.guess()`` (same format, see :mod:`ocp.guess`;
+        an unknown key or name raises), or any earlier :class:`Solution` of the problem
+        (any transcription, mesh or backend; ``sol.as_guess()`` is the dict).  With the
+        option ``warm_start=True`` the solution's multipliers are moved onto the new mesh
+        too (IPOPT: its warm-start mode; a backend without a ``warm_start`` option starts
+        from them whenever it uses initial multipliers); without multipliers to start from
+        ``warm_start=True`` warns.
     progress : callable, optional
         Called each iteration as ``progress(iteration, objective, infeasibility, extras)``.
     verify : bool
@@ -188,6 +195,7 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         solver = dm.solver if dm is not None else "ipopt"
     solver_opts = dict(options or {})
     solver_opts.update(solver_options)
+    guess, solver_opts = front_end_guess(guess, solver, solver_opts)   # a Solution, warm_start
 
     tr = resolve_transcription(transcription, nodes, intervals, mesh, transcription_options)
     backend = resolve_solver(solver, solver_opts)

@@ -205,6 +205,12 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
         C("guess-mismatch", "a guess array without matching times",
           solve(guess={"t": [0, 1, 2], "states": {"x": [0, 1]}}), MethodOptionError,
           ("guess of 'x'", "2 values", "3")),
+        C("guess-unknown-key", "a guess dict with the key 'state' (for 'states')",
+          solve(guess={"state": {"x": 0.0}}), MethodOptionError,
+          ("unknown key(s) 'state'", "states, controls")),
+        C("guess-unknown-name", "a guess of a state 'speed' that the problem does not have",
+          solve(guess={"states": {"speed": 1.0}}), MethodOptionError,
+          ("'speed' under 'states'", "the states are: x, v")),
         # -- CLI input ------------------------------------------------------------------------
         C("param-syntax", "--param without '='", _params(["noequals"]), ParamError, ("NAME=VALUE",)),
         C("param-unknown", "--param bogus=1", _params(["bogus=1"]), ParamError,

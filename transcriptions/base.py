@@ -257,11 +257,16 @@ class Transcription:
     # -- guess ------------------------------------------------------------------------
     def initial_guess(self, model: ProblemModel, layout: Layout, guess: dict | None = None):
         """Physical guess: (t0, tf, p, X (nx, n_points), U (nu, n_colloc))."""
+        from ocp.guess import check_names
+
         g = dict(model.problem.guess() or {})
+        check_names(g, model, f"problem {model.name!r}: guess()")
         if guess:
+            check_names(guess, model, "the guess")
             g.update(guess)
-        t0 = float(g.get("t0", model.t0.guess if model.t0.free else model.t0.fixed))
-        tf = float(g.get("tf", model.tf.guess if model.tf.free else model.tf.fixed))
+        # a fixed time stays fixed (a guess's t0/tf only place its arrays on the time axis)
+        t0 = float(g.get("t0", model.t0.guess)) if model.t0.free else float(model.t0.fixed)
+        tf = float(g.get("tf", model.tf.guess)) if model.tf.free else float(model.tf.fixed)
         tg = g.get("t")
         if tg is not None and "tf" not in g and model.tf.free:
             tf = float(np.asarray(tg, float)[-1])

@@ -1,0 +1,148 @@
+"""Initial guesses: the dict format, its checks, and a :class:`~ocp.Solution` as a guess.
+
+A guess is a mapping with any of the keys :data:`GUESS_KEYS`::
+
+    {"t": times, "t0": float, "tf": float,
+     "states": {name: array over t or constant}, "controls": {...}, "parameters": {name: value},
+     "multipliers": data of transcriptions.multipliers.multiplier_data (warm starts)}
+
+Everything missing is filled by the problem's ``guess()`` and then the default guess
+(:meth:`transcriptions.base.Transcription.initial_guess`).  An unknown key or name
+raises :class:`~ocp.errors.MethodOptionError` listing the valid ones.
+
+Any earlier :class:`~ocp.Solution` of the problem (any transcription, mesh or backend)
+is a guess too: :func:`solution_guess` samples its interpolants densely
+(``sol.as_guess()``), and with ``warm_start`` its mesh-independent multiplier data
+(costates, multiplier densities, point multipliers; :mod:`transcriptions.multipliers`)
+goes along and is moved onto the new mesh.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import MethodOptionError, OcpWarning
+
+#: The keys a guess dict may have.
+GUESS_KEYS = ("t", "t0", "tf", "states", "controls", "parameters", "multipliers")
+
+
+class WarmStartWarning(OcpWarning):
+    """``warm_start=True`` but there are no multipliers to start from (they start at zero)."""
+
+
+def solution_guess(sol, t=None, multipliers: bool = False) -> dict[str, Any]:
+    """A guess dict from a solution.
+
+    Parameters
+    ----------
+    sol : Solution
+        Any solution (any transcription, mesh or backend).
+    t : array, optional
+        Times to sample at (default: the solution's nodes together with a uniform grid of
+        ``max(200, 4 * len(sol.t))`` points, so that the next transcription's linear
+        interpolation between the samples stays far below the discretisation error).
+    multipliers : bool
+        Include the solution's multiplier data (``"multipliers"``) when it has any.
+    """
+    if t is None:
+        grid = np.linspace(sol.t0, sol.tf, max(200, 4 * len(sol.t)))
+        t = np.unique(np.concatenate([np.asarray(sol.t, float), grid]))
+    t = np.asarray(t, float)
+    v = sol.interpolate(t)
+    g: dict[str, Any] = {"t": t, "t0": float(sol.t0), "tf": float(sol.tf),
+                         "states": {n: np.asarray(a) for n, a in v["states"].items()},
+                         "controls": {n: np.asarray(a) for n, a in v["controls"].items()},
+                         "parameters": dict(sol.parameters)}
+    data = getattr(sol, "_multiplier_data", None)
+    if multipliers and data is not None:
+        g["multipliers"] = data
+    return g
+
+
+def resolve_guess(guess: Any, warm_start: bool = False) -> dict | None:
+    """The guess dict of ``guess`` (a dict, a Solution or None), keys checked.
+
+    With ``warm_start`` a Solution's multipliers come along; a guess without multipliers
+    then gives a :class:`WarmStartWarning` (the solve starts from zero multipliers, which
+    for IPOPT's warm-start mode is worse than a cold start).
+    """
+    from .solution import Solution
+
+    if guess is None:
+        out = None
+    elif isinstance(guess, Solution):
+        out = solution_guess(guess, multipliers=warm_start)
+    elif isinstance(guess, Mapping):
+        check_keys(guess, "the guess")
+        out = dict(guess)
+    else:
+        raise MethodOptionError(
+            f"guess must be a dict (keys: {', '.join(GUESS_KEYS)}) or an ocp.Solution, "
+            f"got {type(guess).__name__}")
+    if warm_start and (out is None or out.get("multipliers") is None):
+        why = ("no guess was given" if guess is None else
+               "the solution has no multipliers (its solver returned none, or it was loaded from a file)"
+               if isinstance(guess, Solution) else "the guess dict has no 'multipliers'")
+        warnings.warn(
+            f"warm_start=True but {why}: the solve starts from zero multipliers; pass guess=sol "
+            "with an earlier solution (sol.as_guess(multipliers=True)) or drop warm_start",
+            WarmStartWarning, stacklevel=3)
+    return out
+
+
+def check_keys(guess: Mapping, what: str) -> None:
+    """Unknown top-level keys of a guess raise, naming the valid ones."""
+    unknown = [k for k in guess if k not in GUESS_KEYS]
+    if unknown:
+        raise MethodOptionError(
+            f"{what} has the unknown key(s) {', '.join(map(repr, unknown))}; the keys are: "
+            f"{', '.join(GUESS_KEYS)}")
+
+
+def check_names(guess: Mapping, model, what: str) -> None:
+    """Unknown state, control or parameter names of a guess raise, naming the valid ones."""
+    check_keys(guess, what)
+    for key, names in (("states", model.state_names), ("controls", model.control_names),
+                       ("parameters", model.parameter_names)):
+        part = guess.get(key) or {}
+        if not isinstance(part, Mapping):
+            raise MethodOptionError(f"{what}: {key!r} must be a dict name -> values, got "
+                                    f"{type(part).__name__}")
+        unknown = [n for n in part if n not in names]
+        if unknown:
+            raise MethodOptionError(
+                f"{what} names {', '.join(map(repr, unknown))} under {key!r}, which "
+                f"{'is' if len(unknown) == 1 else 'are'} not among the {key} of problem "
+                f"{model.name!r}; the {key} are: {', '.join(names) or 'none'}")
+
+
+def take_warm_start(solver: Any, options: dict) -> tuple[bool, dict]:
+    """``(warm_start, options)``: the front end's ``warm_start`` flag and the backend options.
+
+    ``warm_start=True`` means "start from the guess's multipliers".  A backend that has a
+    ``warm_start`` option of its own (IPOPT: its warm-start mode) keeps it; for one that has
+    none (sqp uses the initial multipliers whenever the NLP has them) the flag is the
+    front end's alone and is taken out of the options.
+    """
+    options = dict(options)
+    if "warm_start" not in options:
+        return False, options
+    warm = bool(options["warm_start"])
+    cls = solver
+    if isinstance(solver, str):
+        from . import registry
+
+        cls = registry.get("solvers", solver)
+    if "warm_start" not in (getattr(cls, "option_defaults", None) or {}):
+        options.pop("warm_start")
+    return warm, options
+
+
+def front_end_guess(guess: Any, solver: Any, options: dict) -> tuple[dict | None, dict]:
+    """The guess dict and backend options of a solve (:func:`take_warm_start`, :func:`resolve_guess`)."""
+    warm, options = take_warm_start(solver, options)
+    return resolve_guess(guess, warm), options
