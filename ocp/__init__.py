@@ -28,12 +28,14 @@ from .nlp import NLP, STATUSES, NLPResult
 from .problem import FreeTime, Method, OptimalControlProblem, Variable
 from .solution import Solution
 from .solve import solve
+from .prepare import PreparedProblem, prepare
 from . import transforms  # noqa: E402 - ocp.transforms.TerminalConstraintConversion, ...
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "OptimalControlProblem", "Variable", "FreeTime", "Method", "solve", "Solution",
+    "OptimalControlProblem", "Variable", "FreeTime", "Method", "solve", "prepare", "PreparedProblem",
+    "Solution",
     "load_solution", "compile_problem", "ProblemModel", "NLP", "NLPResult", "STATUSES",
     "OcpError", "ProblemDefinitionError", "BoundsError", "UnreachableTargetError",
     "EvaluationError", "MethodOptionError", "UnknownNameError", "PluginError", "SolverError",

@@ -604,7 +604,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None:
-            merged = dict(dm.options)
+            merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
     if solver is None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Any, Callable
 
 import casadi as ca
@@ -100,21 +99,68 @@ class NLP:
         return np.asarray(self.lbg == self.ubg)
 
     def expanded(self) -> "NLP":
-        """The same NLP with ``x``, ``f``, ``g`` as SX (the MX graph expanded)."""
+        """The same NLP with ``x``, ``f``, ``g`` as SX (the MX graph expanded).
+
+        The expansion is built once per structure: copies made by :meth:`with_values`
+        share it (and its derivative functions).
+        """
         if isinstance(self.x, ca.SX):
             return self
-        fun = ca.Function("nlp", [self.x], [self.f, self.g]).expand()
-        xs = ca.SX.sym("x", self.n)
-        f, g = fun(xs)
         import dataclasses
 
-        return dataclasses.replace(self, x=xs, f=f, g=g)
+        shared = self._shared()
+        if "expanded" not in shared:
+            fun = ca.Function("nlp", [self.x], [self.f, self.g]).expand()
+            xs = ca.SX.sym("x", self.n)
+            f, g = fun(xs)
+            shared["expanded"] = (xs, f, g, {})
+        xs, f, g, cache = shared["expanded"]
+        out = dataclasses.replace(self, x=xs, f=f, g=g)
+        out.__dict__["_structure"] = cache
+        return out
 
     # -- derivative functions (built lazily, cached) --------------------------------------
-    @cached_property
+    def _shared(self) -> dict:
+        """The cache of everything that depends on the structure (x, f, g) only."""
+        return self.__dict__.setdefault("_structure", {})
+
+    @property
     def functions(self) -> "NLPFunctions":
-        """CasADi functions for the objective, constraints and their derivatives."""
-        return NLPFunctions(self)
+        """CasADi functions for the objective, constraints and their derivatives (built once
+        per structure; shared by the copies of :meth:`with_values`)."""
+        shared = self._shared()
+        if "functions" not in shared:
+            shared["functions"] = NLPFunctions(self)
+        return shared["functions"]
+
+    def with_values(self, **values: Any) -> "NLP":
+        """A copy with new numerical data and the same structure.
+
+        ``values`` may replace ``lbx, ubx, lbg, ubg, x0, lam_g0, lam_x0`` (scaled units,
+        like the fields) and ``meta``; ``x``, ``f``, ``g`` and the scaling stay.  The copy
+        shares the derivative functions and the SX expansion, so a backend that builds
+        them from the NLP does so once for all copies (prepared re-solves,
+        :func:`ocp.prepare`).
+        """
+        import dataclasses
+
+        allowed = {"lbx", "ubx", "lbg", "ubg", "x0", "lam_g0", "lam_x0", "meta"}
+        bad = sorted(set(values) - allowed)
+        if bad:
+            raise ValueError(f"NLP.with_values: {', '.join(bad)} cannot change (only {', '.join(sorted(allowed))})")
+        for k in ("lbx", "ubx", "x0", "lam_x0"):
+            if values.get(k) is not None and np.shape(values[k]) != (self.n,):
+                raise ValueError(f"NLP.with_values: {k} must have shape ({self.n},), got {np.shape(values[k])}")
+        for k in ("lbg", "ubg", "lam_g0"):
+            if values.get(k) is not None and np.shape(values[k]) != (self.m,):
+                raise ValueError(f"NLP.with_values: {k} must have shape ({self.m},), got {np.shape(values[k])}")
+        out = dataclasses.replace(self, **values)
+        out.__dict__["_structure"] = self._shared()
+        return out
+
+    def same_structure(self, other: "NLP") -> bool:
+        """Whether ``other`` is this NLP with other numbers (:meth:`with_values`)."""
+        return other._shared() is self._shared()
 
     # -- scaling -------------------------------------------------------------------------
     def unscale_x(self, xs: np.ndarray) -> np.ndarray:

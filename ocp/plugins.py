@@ -360,14 +360,17 @@ def check_result(result: Any, nlp: Any, who: str) -> None:
         raise PluginError(f"{who}: NLPResult.f must be a number, got {result.f!r}") from None
 
 
-def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any:
+def run_backend(backend: Any, nlp: Any, progress: Callable | None = None, session: Any = None) -> Any:
     """``backend.solve(nlp, progress=progress)``, with its result checked (:func:`check_result`).
 
-    A backend must not raise for a solver failure (it returns a status); an
-    exception that escapes a plugin backend propagates with a note naming the
-    plugin.  An empty ``result.backend`` is set to the backend's name.
+    With ``session`` (what ``backend.prepare(nlp0)`` returned, :func:`prepare_backend`)
+    ``session.solve(nlp, progress)`` runs instead.  A backend must not raise for a
+    solver failure (it returns a status); an exception that escapes a plugin backend
+    propagates with a note naming the plugin.  An empty ``result.backend`` is set to the
+    backend's name.
     """
-    result = _call(backend, "solvers", "solve", backend.solve, nlp, progress=progress)
+    fn = backend.solve if session is None else session.solve
+    result = _call(backend, "solvers", "solve", fn, nlp, progress=progress)
     check_result(result, nlp, origin(backend, "solvers"))
     result.x = np.asarray(result.x, float).reshape(-1)
     if result.g is not None:
@@ -375,6 +378,21 @@ def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any
     if not result.backend:
         result.backend = backend.name
     return result
+
+
+def prepare_backend(backend: Any, nlp: Any) -> Any:
+    """``backend.prepare(nlp)`` when the backend has that capability, else the generic
+    :class:`solvers.base.Session` (``session.solve`` is ``backend.solve``)."""
+    from solvers.base import Session
+
+    prep = getattr(backend, "prepare", None)
+    if not callable(prep):
+        return Session(backend, nlp)
+    session = _call(backend, "solvers", "prepare", prep, nlp)
+    if not callable(getattr(session, "solve", None)):
+        raise PluginError(f"{origin(backend, 'solvers')}: prepare(nlp) must return an object with "
+                          f"solve(nlp, progress), got {type(session).__name__}")
+    return session
 
 
 # --------------------------------------------------------------------------------------

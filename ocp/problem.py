@@ -91,7 +91,12 @@ class FreeTime:
 
 @dataclass
 class Method:
-    """A recommended default method of a problem (used when the caller names none)."""
+    """A recommended default method of a problem (used when the caller names none).
+
+    ``options`` are options of ``solver``: they apply when the solve uses that solver
+    (the caller names none, or names this one), never to another backend, which would
+    refuse them as unknown options (:meth:`options_for`).
+    """
 
     transcription: str = "lg"
     nodes: int | None = None
@@ -100,6 +105,14 @@ class Method:
     options: dict = field(default_factory=dict)
     #: relative interval lengths (a non-uniform mesh; overrides ``intervals``)
     mesh: list[float] | None = None
+
+    def options_for(self, solver: Any = None) -> dict:
+        """``options`` when ``solver`` (a name, class or instance; None: the default) is
+        this method's solver, else ``{}``."""
+        if solver is None:
+            return dict(self.options)
+        name = solver if isinstance(solver, str) else getattr(solver, "name", None)
+        return dict(self.options) if name == self.solver else {}
 
 
 class ProblemInfo:

@@ -189,7 +189,7 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
                              max_mesh_iterations=max_mesh_iterations, mesh_options=mesh_options,
                              **solver_options)
     transcription, nodes, intervals, mesh, options = default_method(
-        user_problem, transcription, nodes, intervals, mesh, options)
+        user_problem, transcription, nodes, intervals, mesh, options, solver)
     if solver is None:
         dm = getattr(user_problem, "default_method", None)
         solver = dm.solver if dm is not None else "ipopt"
@@ -220,16 +220,17 @@ def _is_mission(problem: Any) -> bool:
 
 
 def default_method(problem: Any, transcription: Any, nodes: Any, intervals: Any, mesh: Any,
-                   options: dict | None):
+                   options: dict | None, solver: Any = None):
     """The transcription, mesh and options of a solve, with the problem's recommended method
-    (``problem.default_method``) filling what the caller left out; nodes/intervals checked."""
+    (``problem.default_method``) filling what the caller left out; nodes/intervals checked.
+    The method's options join only when ``solver`` is its solver (:meth:`ocp.Method.options_for`)."""
     dm = getattr(problem, "default_method", None)
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None and nodes is None and intervals is None and mesh is None:
             nodes, intervals = dm.nodes, dm.intervals
             mesh = getattr(dm, "mesh", None)
-            merged = dict(dm.options)
+            merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
     _check_int("nodes", nodes, 1)
@@ -256,14 +257,15 @@ def transcribe(tr: Any, problem: OptimalControlProblem, guess: dict | None, inve
     return tp
 
 
-def run(backend: Any, nlp: Any, progress: Callable | None):
+def run(backend: Any, nlp: Any, progress: Callable | None, session: Any = None):
     """Solve ``nlp`` with ``backend`` (its declared capabilities checked first), the progress
-    callback guarded and an interruption turned into a status."""
+    callback guarded and an interruption turned into a status; with ``session`` (a prepared
+    backend, :func:`ocp.prepare`) through ``session.solve``."""
     if callable(getattr(backend, "check", None)):
         backend.check(nlp)          # declared capabilities against this NLP, before solving
     guard = GuardedProgress(progress)
     try:
-        result = plugins.run_backend(backend, nlp, guard if progress is not None else None)
+        result = plugins.run_backend(backend, nlp, guard if progress is not None else None, session)
     except KeyboardInterrupt:
         result = interrupted_result(nlp, getattr(backend, "name", "backend"), guard)
     return guard.finish(result)

@@ -92,3 +92,32 @@ class Backend:
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, **self.options, **self.native_options}
+
+    def prepare(self, nlp: NLP) -> "Session":
+        """A session for re-solving NLPs of ``nlp``'s structure (optional capability).
+
+        The front end's prepared re-solves (:func:`ocp.prepare`) call
+        ``session.solve(nlp_k, progress)`` with NLPs made by
+        ``nlp.with_values(...)``: the same ``x``, ``f``, ``g``, other bounds, start point
+        and multipliers.  A backend that builds something expensive from the structure
+        (IPOPT: ``casadi.nlpsol`` with its derivative functions) overrides this to build
+        it once; the default :class:`Session` calls :meth:`solve` each time, which still
+        reuses the NLP's derivative functions and SX expansion (shared by ``with_values``).
+        """
+        return Session(self, nlp)
+
+
+class Session:
+    """The generic prepared backend: :meth:`solve` is ``backend.solve(nlp, progress)``.
+
+    Works for any backend, built in or plugin (the front end wraps one that has no
+    ``prepare``); what is reused is what the NLP itself caches per structure
+    (:attr:`ocp.nlp.NLP.functions`, :meth:`ocp.nlp.NLP.expanded`).
+    """
+
+    def __init__(self, backend: Any, nlp: NLP):
+        self.backend = backend
+        self.nlp = nlp
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        return self.backend.solve(nlp, progress=progress)

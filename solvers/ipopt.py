@@ -53,13 +53,17 @@ class _Progress(ca.Callback):
     def __init__(self, nlp: NLP, report: ProgressCallback | None):
         ca.Callback.__init__(self)
         self._nx, self._ng = nlp.n, nlp.m
+        self.reset(nlp, report)
+        self.construct("ocpkit_progress", {"enable_fd": False})
+
+    def reset(self, nlp: NLP, report: ProgressCallback | None) -> None:
+        """Start a new solve (of an NLP of the same structure) reporting to ``report``."""
         self._lbg, self._ubg, self._fs = nlp.lbg, nlp.ubg, nlp.f_scale
         self._report = report
         self._it = 0
         self.last_x = None
         self.exception: BaseException | None = None
         self.sigint = False
-        self.construct("ocpkit_progress", {"enable_fd": False})
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -160,32 +164,85 @@ class Ipopt(Backend):
         opts.update(self.native_options)
         return opts
 
+    def prepare(self, nlp: NLP) -> "IpoptSession":
+        """IPOPT built once for NLPs of ``nlp``'s structure (see :class:`IpoptSession`)."""
+        return IpoptSession(self, nlp)
+
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
-        opts: dict[str, Any] = {"ipopt": self._ipopt_options(), "print_time": False,
-                                "error_on_fail": False, "show_eval_warnings": False}
-        # always installed: it keeps the last iterate for interruptions and callback errors
-        cb = _Progress(nlp, progress)
-        opts["iteration_callback"] = cb
+        return IpoptSession(self, nlp).solve(nlp, progress)
+
+
+class IpoptSession:
+    """``casadi.nlpsol`` (IPOPT and its derivative functions) built once, solved many times.
+
+    The backend capability ``prepare(nlp)`` (:class:`solvers.base.Session`): every
+    :meth:`solve` takes an NLP of the same structure (:meth:`ocp.nlp.NLP.with_values`:
+    new bounds, start point, multipliers) and calls the built solver with its numbers.
+    Two solvers at most are built, lazily: the cold one and, when the option
+    ``warm_start`` is set and the NLP carries initial multipliers, the one in IPOPT's
+    warm-start mode (its options are fixed when it is built).  With ``warm_start`` but no
+    multipliers in the NLP the cold solver runs (IPOPT's warm-start mode from zero
+    multipliers is worse than a cold start; the front end warns).
+    """
+
+    def __init__(self, backend: "Ipopt", nlp: NLP):
+        self.backend = backend
+        self.nlp = nlp
+        self._built: dict[bool, tuple[Any, _Progress]] = {}
+        self.build_time = 0.0
+
+    def _solver(self, nlp: NLP, warm: bool):
+        if warm not in self._built:
+            o = dict(self.backend._ipopt_options())
+            if not warm:
+                for k in ("warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push"):
+                    o.pop(k, None)
+                if "mu_init" not in self.backend.native_options:
+                    o.pop("mu_init", None)
+            opts: dict[str, Any] = {"ipopt": o, "print_time": False, "error_on_fail": False,
+                                    "show_eval_warnings": False}
+            # always installed: it keeps the last iterate for interruptions and callback errors
+            cb = _Progress(nlp, None)
+            opts["iteration_callback"] = cb
+            t0 = time.perf_counter()
+            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g}, opts)
+            self.build_time += time.perf_counter() - t0
+            self._built[warm] = (solver, cb)
+        return self._built[warm]
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        if nlp is not self.nlp and not self.nlp.same_structure(nlp):
+            from ocp.errors import SolverError
+
+            raise SolverError("IpoptSession.solve: the NLP is not of the prepared structure "
+                              "(make it with NLP.with_values)")
+        has_lam = nlp.lam_g0 is not None or nlp.lam_x0 is not None
+        warm = bool(self.backend.options["warm_start"]) and has_lam
         t_start = time.perf_counter()
         buf = io.StringIO()
         try:
-            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g}, opts)
+            solver, cb = self._solver(nlp, warm)
         except RuntimeError as exc:
             return NLPResult(x=np.asarray(nlp.x0, float), f=math.nan, g=np.full(nlp.m, math.nan),
                              status="error", message=f"IPOPT could not be set up: {exc}",
-                             native_status="setup_failed", backend=self.name,
+                             native_status="setup_failed", backend=self.backend.name,
                              solve_time=time.perf_counter() - t_start)
+        cb.reset(nlp, progress)
         args = {"x0": nlp.x0, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
-        if self.options["warm_start"]:
+        if warm:
             if nlp.lam_g0 is not None:
                 args["lam_g0"] = nlp.lam_g0
             if nlp.lam_x0 is not None:
                 args["lam_x0"] = nlp.lam_x0
+        return self._run(solver, cb, nlp, args, buf, t_start)
+
+    def _run(self, solver, cb: "_Progress", nlp: NLP, args: dict, buf, t_start: float) -> NLPResult:
+        name = self.backend.name
         interrupted = False
         err = ""
         try:
             with _sigint_to_flag(cb):
-                if int(self.options["print_level"]) > 0:
+                if int(self.backend.options["print_level"]) > 0:
                     res = solver(**args)
                 else:
                     with redirect_stdout(buf):
@@ -206,7 +263,7 @@ class Ipopt(Backend):
             msg = "interrupted by the user" if interrupted else f"IPOPT failed: {err}"
             g = nlp.functions.g(x)
             return NLPResult(x=x, f=nlp.functions.f(x), g=g, status=status, message=msg,
-                             native_status=native, backend=self.name, solve_time=elapsed,
+                             native_status=native, backend=name, solve_time=elapsed,
                              iterations=int(stats.get("iter_count", 0)), log=buf.getvalue())
         status = map_status(native)
         if status == "numerical_error" and native == "Invalid_Number_Detected":
@@ -218,7 +275,7 @@ class Ipopt(Backend):
             if cb.last_x is not None:
                 x = cb.last_x
                 return NLPResult(x=x, f=nlp.functions.f(x), g=nlp.functions.g(x), status=status,
-                                 message=msg, native_status=native, backend=self.name,
+                                 message=msg, native_status=native, backend=name,
                                  solve_time=elapsed, iterations=int(stats.get("iter_count", 0)))
         if cb.exception is not None:
             if isinstance(cb.exception, KeyboardInterrupt):
@@ -230,6 +287,6 @@ class Ipopt(Backend):
             x=np.asarray(res["x"]).reshape(-1), f=float(res["f"]), g=np.asarray(res["g"]).reshape(-1),
             lam_g=np.asarray(res["lam_g"]).reshape(-1), lam_x=np.asarray(res["lam_x"]).reshape(-1),
             status=status, message=msg, native_status=native, iterations=int(stats.get("iter_count", 0)),
-            solve_time=elapsed, backend=self.name, log=buf.getvalue(),
+            solve_time=elapsed, backend=name, log=buf.getvalue(),
             stats={"t_wall_total": float(stats.get("t_wall_total", elapsed))},
         )

@@ -561,6 +561,44 @@ class TranscribedProblem:
             "p": np.asarray(lay.p_index, int),
         }
 
+    def retarget(self, model: ProblemModel, guess: dict | None = None) -> "TranscribedProblem":
+        """This transcribed problem with ``model``'s fixed initial/final values and a new start.
+
+        ``model`` is this problem's model with other ``initial_index/value`` and
+        ``final_index/value`` (:func:`ocp.prepare`).  Fixed boundary values are bounds of
+        the first and last state variables, so only ``lbx``, ``ubx`` and ``x0`` change:
+        the NLP keeps its structure (:meth:`ocp.nlp.NLP.with_values`), its scaling and its
+        derivative functions.  The start point is ``guess`` (or the problem's guess)
+        through :meth:`Transcription.initial_guess`.
+        """
+        import dataclasses
+
+        tr, lay, nlp = self.transcription, self.layout, self.nlp
+        xs = nlp.x_scale
+        t0g, tfg, Pg, Xg, Ug = tr.initial_guess(model, lay, guess)
+        _check_guess_finite(model, Xg, Ug, Pg, t0g, tfg, lay)
+        x0 = nlp.unscale_x(nlp.x0)
+        x0[lay.x_index] = Xg
+        if model.nu:
+            x0[lay.u_index] = Ug
+        if model.np_:
+            x0[lay.p_index] = Pg
+        if lay.t0_index is not None:
+            x0[lay.t0_index] = t0g
+        if lay.tf_index is not None:
+            x0[lay.tf_index] = tfg
+        for k, d in tr.fixed_controls.items():
+            for i, v in d.items():
+                x0[lay.u_index[i, lay.interval_colloc[k]]] = v
+        lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+        for col, idx, val in ((0, model.initial_index, model.initial_value),
+                              (-1, model.final_index, model.final_value)):
+            ids = lay.x_index[:, col]
+            lbx[ids], ubx[ids] = model.x_lo / xs[ids], model.x_up / xs[ids]
+            lbx[ids[idx]] = ubx[ids[idx]] = np.asarray(val, float) / xs[ids[idx]]
+        new = nlp.with_values(x0=x0 / xs, lbx=lbx, ubx=ubx, lam_g0=None, lam_x0=None)
+        return dataclasses.replace(self, model=model, nlp=new, build_time=0.0)
+
     def solution(self, result, wall_time: float | None = None):
         """The :class:`ocp.Solution` of an :class:`ocp.nlp.NLPResult`."""
         from ocp.solution import Solution, Segment

@@ -59,7 +59,7 @@ def solve_mission_refined(mission: MultiPhaseProblem, transcription: Any = None,
     if o0.regularization > 0:
         mission = _regularized(mission, o0.regularization)
     mm = compile_mission(mission)
-    methods, sopts = _methods(mission, mm, transcription, nodes, intervals, mesh, options)
+    methods, sopts = _methods(mission, mm, transcription, nodes, intervals, mesh, options, solver)
     topts = _options_per_phase(transcription_options, names)
     dm = getattr(mission, "default_method", None)
     if solver is None:

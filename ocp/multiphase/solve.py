@@ -168,7 +168,8 @@ def ends_map(user: Any, transformed: Any) -> ca.Function | None:
     return ca.Function("ends_map", [t0, x0, tf, xf, p], col)
 
 
-def _methods(mission: MultiPhaseProblem, mm: MissionModel, transcription, nodes, intervals, mesh, options):
+def _methods(mission: MultiPhaseProblem, mm: MissionModel, transcription, nodes, intervals, mesh, options,
+             solver=None):
     """Per phase (transcription, nodes, intervals, mesh) and the mission's solver options."""
     from ..solve import default_method
 
@@ -180,7 +181,7 @@ def _methods(mission: MultiPhaseProblem, mm: MissionModel, transcription, nodes,
     ms = per_phase(mesh, names, "mesh")
     opts = dict(options or {})
     if transcription is None and dm is not None:
-        merged = dict(dm.options)
+        merged = dm.options_for(solver)
         merged.update(opts)
         opts = merged
     out = {}
@@ -235,7 +236,7 @@ def prepare_mission(mission, mm, transcription, nodes, solver, intervals, mesh, 
     from ..solve import apply_transforms, resolve_solver, resolve_transcription, resolve_transforms, transcribe
 
     names = mm.phase_names
-    methods, opts = _methods(mission, mm, transcription, nodes, intervals, mesh, options)
+    methods, opts = _methods(mission, mm, transcription, nodes, intervals, mesh, options, solver)
     topts = _options_per_phase(transcription_options, names)
     guesses = _guesses(mission, guess, names)
     dm = getattr(mission, "default_method", None)
