@@ -35,6 +35,21 @@ class MethodOptionError(OcpError, ValueError):
     """A method argument (nodes, intervals, mesh, options) has a wrong type or value."""
 
 
+def unknown_option(what: str, key: str, known, more: str = "") -> MethodOptionError:
+    """The error for an option ``what`` (e.g. ``"solver 'sqp'"``) does not know.
+
+    Names the option, suggests the closest known one and lists the known ones; ``more``
+    is appended (e.g. where a native solver's own options are listed).
+    """
+    import difflib
+
+    known = sorted(known)
+    close = difflib.get_close_matches(str(key), known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return MethodOptionError(
+        f"{what} has no option {key!r}{hint}; its options are: {', '.join(known) or 'none'}{more}")
+
+
 class UnknownNameError(OcpError, KeyError):
     """An unknown transcription, solver, problem or transform name."""
 
@@ -59,7 +74,8 @@ class OcpWarning(UserWarning):
 
 
 class UnknownOptionWarning(OcpWarning):
-    """An option a method does not know was given; it is ignored."""
+    """Kept for compatibility: an unknown option is now an error (:func:`unknown_option`,
+    :class:`MethodOptionError`) for every backend and transcription, before solving."""
 
 
 class PluginWarning(OcpWarning):

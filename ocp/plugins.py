@@ -73,12 +73,38 @@ def _call(obj: Any, kind: str, method: str, fn: Callable, *args: Any, **kwargs: 
         raise
 
 
+def check_options(backend: Any, options: dict) -> None:
+    """The one rule for backend options, before anything runs.
+
+    Every option must be declared in the backend's ``option_defaults`` or, for a
+    ``passthrough_options`` backend, be one its native solver knows
+    (``check_native_options``, e.g. IPOPT's list).  Otherwise
+    :class:`ocp.MethodOptionError` names the option and lists the valid ones.  Applied
+    to classes (before a plugin's constructor could swallow the option) and instances.
+    """
+    from .errors import unknown_option
+
+    known = getattr(backend, "option_defaults", None) or {}
+    rest = {k: v for k, v in options.items() if k not in known}
+    if not rest:
+        return
+    name = getattr(backend, "name", None) or getattr(backend, "__name__", type(backend).__name__)
+    if not getattr(backend, "passthrough_options", False):
+        raise unknown_option(f"solver {name!r}", next(iter(rest)), known)
+    check = getattr(backend, "check_native_options", None)
+    if callable(check):
+        _call(backend, "solvers", "check_native_options", check, rest)
+
+
 def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
     """Create a plugin instance ``cls(**settings, **options)``.
 
-    A ``TypeError`` from a plugin's constructor (it does not take the
-    arguments the front end passes) becomes a :class:`ocp.PluginError`.
+    Backend options are checked first (:func:`check_options`).  A ``TypeError`` from a
+    plugin's constructor (it does not take the arguments the front end passes)
+    becomes a :class:`ocp.PluginError`.
     """
+    if kind == "solvers":
+        check_options(cls, options)
     try:
         return cls(**settings, **options)
     except TypeError as exc:
@@ -96,16 +122,14 @@ def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
 def with_options(backend: Any, options: dict) -> Any:
     """A shallow copy of a configured backend with ``options`` added.
 
-    Options the backend does not declare (``option_defaults``) give an
-    :class:`ocp.UnknownOptionWarning` listing the known ones, as
-    ``Backend.__init__`` does, unless the backend passes unknown options to
-    its native solver (``passthrough_options``).
+    The options are checked first (:func:`check_options`, the rule of
+    ``Backend.__init__``): one the backend does not declare (``option_defaults``) and
+    does not pass to its native solver (``passthrough_options``) raises
+    :class:`ocp.MethodOptionError`.
     """
     import copy
-    import warnings
 
-    from .errors import UnknownOptionWarning
-
+    check_options(backend, options)
     new = copy.copy(backend)
     new.options = dict(backend.options)
     native = getattr(backend, "native_options", None)
@@ -115,14 +139,10 @@ def with_options(backend: Any, options: dict) -> Any:
     for key, value in options.items():
         if key in known:
             new.options[key] = value
-        elif getattr(backend, "passthrough_options", False) and isinstance(native, dict):
+        elif isinstance(native, dict):
             new.native_options[key] = value
         else:
-            warnings.warn(
-                f"solver {getattr(backend, 'name', type(backend).__name__)!r} has no option {key!r} "
-                f"(ignored); its options are: {', '.join(sorted(known)) or 'none'}",
-                UnknownOptionWarning, stacklevel=4,
-            )
+            new.options[key] = value   # a passthrough plugin without native_options: its own business
     return new
 
 

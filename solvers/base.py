@@ -9,10 +9,9 @@ unknown option gives a warning that lists the known ones.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
-from ocp.errors import UnknownOptionWarning
+from ocp.errors import unknown_option
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 
@@ -32,8 +31,11 @@ class Backend:
     option_defaults : dict
         Known options and their defaults.
     passthrough_options : bool
-        When True, unknown options are passed to the native solver (after
-        its own validation) instead of warned about.
+        When True, options that are not in ``option_defaults`` go to the native
+        solver (``native_options``), checked by :meth:`check_native_options`.
+
+    An option that is neither raises :class:`ocp.MethodOptionError` naming it and
+    listing the known ones, when the backend is created (before any solve).
     """
 
     name: str = "base"
@@ -54,11 +56,17 @@ class Backend:
             elif self.passthrough_options:
                 self.native_options[key] = value
             else:
-                warnings.warn(
-                    f"solver {self.name!r} has no option {key!r} (ignored); its options are: "
-                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
-                    UnknownOptionWarning, stacklevel=3,
-                )
+                raise unknown_option(f"solver {self.name!r}", key, self.option_defaults)
+        if self.native_options:
+            self.check_native_options(self.native_options)
+
+    @classmethod
+    def check_native_options(cls, options: dict[str, Any]) -> None:
+        """Raise :class:`ocp.MethodOptionError` for options the native solver does not know.
+
+        Only called for a ``passthrough_options`` backend; the default accepts everything
+        (a backend that can list its native solver's options overrides it, as IPOPT does).
+        """
 
     def check(self, nlp: NLP) -> None:
         """Check the declared capabilities against ``nlp`` before solving.

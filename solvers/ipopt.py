@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import io
 import math
+import re
 import time
 import signal
 import threading
 from contextlib import contextmanager, redirect_stdout
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -40,6 +42,45 @@ STATUS_MAP = {
     "Insufficient_Memory": "error",
     "Internal_Error": "error",
 }
+
+
+#: Options IPOPT accepts that its documentation does not list (``sb``: no banner).
+UNDOCUMENTED_OPTIONS = {"sb": ("string", ("yes", "no"))}
+
+_OPTION_LINE = re.compile(r"^([a-z][a-z0-9_]*)\s+(\(|[-+]?inf\b|[-+]?\d)", re.M)
+
+
+@lru_cache(maxsize=1)
+def ipopt_options() -> dict[str, tuple[str, tuple[str, ...] | None]]:
+    """IPOPT's own options: name -> (kind, allowed string values or None).
+
+    Read from IPOPT itself (the version bundled with CasADi): a one-variable NLP solved
+    with ``print_options_documentation=yes`` and ``print_advanced_options=yes`` prints
+    every option, its type and, for string options, the possible values (291 options
+    with CasADi 3.6's IPOPT 3.14; about 40 ms, once per process).  ``kind`` is
+    ``"string"`` or ``"number"``.
+    """
+    x = ca.SX.sym("x")
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        s = ca.nlpsol("ocpkit_ipopt_options", "ipopt", {"x": x, "f": x * x},
+                      {"ipopt": {"print_options_documentation": "yes", "print_advanced_options": "yes",
+                                 "max_iter": 0, "print_level": 5},
+                       "print_time": False, "error_on_fail": False})
+        s(x0=1.0)
+    text = buf.getvalue()
+    out: dict[str, tuple[str, tuple[str, ...] | None]] = dict(UNDOCUMENTED_OPTIONS)
+    matches = list(_OPTION_LINE.finditer(text))
+    for i, m in enumerate(matches):
+        name, kind = m.group(1), "string" if m.group(2) == "(" else "number"
+        values = None
+        if kind == "string":
+            end = matches[i + 1].start() if i + 1 < len(matches) else len(text)
+            block = text[m.end():end]
+            if "Possible values:" in block:
+                values = tuple(re.findall(r"^\s+- (\S+)", block.split("Possible values:", 1)[1], re.M))
+        out[name] = (kind, values or None)
+    return out
 
 
 def map_status(native: str) -> str:
@@ -138,7 +179,10 @@ class Ipopt(Backend):
     warm_start : bool
         Use the multipliers in the NLP (``lam_g0``/``lam_x0``) and IPOPT's warm-start options.
 
-    Any other option is passed to IPOPT as ``ipopt.<name>`` (IPOPT validates it).
+    Any other option is passed to IPOPT as ``ipopt.<name>`` when it is one of IPOPT's own
+    options (:func:`ipopt_options`, read from IPOPT; a string option's value must be one
+    of its possible values); anything else raises :class:`ocp.MethodOptionError` when the
+    backend is created.
     """
 
     name = "ipopt"
@@ -148,6 +192,46 @@ class Ipopt(Backend):
     passthrough_options = True
     option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
                        "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None}
+
+    def __init__(self, **options: Any):
+        super().__init__(**options)
+        from ocp.errors import MethodOptionError
+
+        if self.options["hessian"] not in ("exact", "limited-memory"):
+            raise MethodOptionError(f"solver 'ipopt': option hessian={self.options['hessian']!r} is not "
+                                    "one of: exact, limited-memory")
+        # the wrapper's own options that are IPOPT's go through IPOPT's list too
+        self.check_native_options({k: self.options[k] for k in ("mu_strategy",)})
+
+    @classmethod
+    def check_native_options(cls, options: dict[str, Any]) -> None:
+        """IPOPT's own options against IPOPT's list (:func:`ipopt_options`)."""
+        from ocp.errors import MethodOptionError, unknown_option
+
+        table = ipopt_options()
+        for key, value in options.items():
+            if key not in table:
+                import difflib
+
+                close = list(dict.fromkeys(difflib.get_close_matches(key, list(table), n=3)))
+                raise unknown_option(
+                    "solver 'ipopt'", key, cls.option_defaults,
+                    f"; nor is it one of IPOPT's {len(table)} options"
+                    + (f" (close: {', '.join(close)})" if close else "")
+                    + " (the list: solvers.ipopt.ipopt_options(), or IPOPT's documentation)")
+            kind, allowed = table[key]
+            if kind == "string" and allowed and str(value) not in allowed:
+                raise MethodOptionError(
+                    f"solver 'ipopt': IPOPT's option {key!r} = {value!r} is not one of its values: "
+                    f"{', '.join(allowed)}")
+            if kind == "number" and (isinstance(value, (bool, str)) or not isinstance(value, (int, float))):
+                try:
+                    float(value)
+                    if isinstance(value, bool):
+                        raise TypeError
+                except (TypeError, ValueError):
+                    raise MethodOptionError(
+                        f"solver 'ipopt': IPOPT's option {key!r} takes a number, got {value!r}") from None
 
     def _ipopt_options(self) -> dict[str, Any]:
         o = self.options

@@ -18,7 +18,6 @@ import pytest
 
 import ocp
 from ocp import registry
-from ocp.errors import UnknownOptionWarning
 from ocp.model import compile_problem
 from ocp.nlp import NLP
 from problems.quadrotor import Quadrotor
@@ -107,8 +106,8 @@ def test_registered_with_capabilities():
 
 
 @pytest.mark.parametrize("cls", [PyomoBackend, SCP])
-def test_unknown_option_warns_with_known_options(cls):
-    with pytest.warns(UnknownOptionWarning, match="max_iter"):
+def test_unknown_option_raises_with_known_options(cls):
+    with pytest.raises(ocp.MethodOptionError, match="has no option 'no_such_option'.*max_iter"):
         cls(no_such_option=1)
 
 

@@ -13,7 +13,6 @@ import ocp
 from benchmarks.backend_problems import (Brachistochrone, BrysonDenham, InfeasibleTransfer,
                                          LinearQuadratic, SqrtDrain)
 from ocp import registry
-from ocp.errors import UnknownOptionWarning
 from ocp.model import compile_problem
 from ocp.nlp import STATUSES
 from solvers.ipopt import Ipopt
@@ -54,8 +53,8 @@ def test_registered_and_capabilities():
 
 
 @pytest.mark.parametrize("name", sorted(BACKENDS))
-def test_unknown_option_warns_with_the_known_ones(name):
-    with pytest.warns(UnknownOptionWarning, match="max_iter"):
+def test_unknown_option_raises_with_the_known_ones(name):
+    with pytest.raises(ocp.MethodOptionError, match="has no option 'no_such_option'.*max_iter"):
         BACKENDS[name](no_such_option=1)
 
 

@@ -33,15 +33,17 @@ def test_a_valid_problem_does_reach_the_tripwire():
         solve(nodes=5)()
 
 
-def test_unknown_option_warns_listing_the_known_ones():
+def test_unknown_option_raises_listing_the_known_ones_before_solving():
+    """One rule (issue 18): an unknown option is an error before anything runs (the Tripwire
+    backend fails the test if it is ever called)."""
     from bad_inputs import Tripwire, make
 
-    with pytest.warns(ocp.UnknownOptionWarning, match="no option 'tolerance'"):
-        with pytest.raises(AssertionError):
-            ocp.solve(make(), solver=Tripwire, nodes=4, tolerance=1e-3)
-    with pytest.warns(ocp.UnknownOptionWarning, match="transcription 'lg' has no option 'colour'"):
-        with pytest.raises(AssertionError):
-            ocp.solve(make(), solver=Tripwire(), nodes=4, transcription_options={"colour": "red"})
+    with pytest.raises(ocp.MethodOptionError, match="solver 'tripwire' has no option 'tolerance'; "
+                                                    "its options are: none"):
+        ocp.solve(make(), solver=Tripwire, nodes=4, tolerance=1e-3)
+    with pytest.raises(ocp.MethodOptionError, match="transcription 'lg' has no option 'colour'; "
+                                                    "its options are: scale"):
+        ocp.solve(make(), solver=Tripwire(), nodes=4, transcription_options={"colour": "red"})
 
 
 def test_docs_catalogue_lists_every_case():

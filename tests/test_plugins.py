@@ -422,8 +422,9 @@ def test_options_on_a_configured_instance_leave_it_unchanged():
     sol = ocp.solve(EnergyDI(), nodes=4, solver=mine, max_iter=2)
     assert sol.status == "max_iterations" and sol.stats["iterations"] == 2
     assert mine.options["max_iter"] == 500            # the caller's instance is untouched
-    with pytest.warns(ocp.UnknownOptionWarning, match=r"solver 'trust-constr' has no option 'maxiter' "
-                      r"\(ignored\); its options are: hessian, initial_tr_radius, max_iter, tol, xtol"):
+    with pytest.raises(ocp.MethodOptionError, match=r"solver 'trust-constr' has no option 'maxiter' "
+                       r"\(did you mean 'max_iter'\?\); its options are: hessian, initial_tr_radius, "
+                       r"max_iter, tol, xtol"):
         ocp.solve(EnergyDI(), nodes=4, solver=mine, maxiter=2)
 
 

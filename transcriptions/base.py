@@ -37,7 +37,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ocp.errors import EvaluationError, MethodOptionError, UnknownOptionWarning
+from ocp.errors import EvaluationError, MethodOptionError, unknown_option
 from ocp.model import ProblemModel
 from ocp.nlp import NLP
 from ocp.scaling import constraint_scale, objective_scale, variable_scale
@@ -144,8 +144,6 @@ class Transcription:
 
     def __init__(self, nodes: int | Sequence[int] | None = None, intervals: int = 1,
                  mesh: Sequence[float] | None = None, **options: Any):
-        import warnings
-
         free = options.pop("free_boundaries", None)
         #: {interval k: {control index: value}}: controls fixed on an interval (a known bang arc)
         self.fixed_controls = {int(k): {int(i): float(v) for i, v in d.items()}
@@ -160,12 +158,7 @@ class Transcription:
         self.options = dict(self.option_defaults)
         for key, value in options.items():
             if key not in self.option_defaults:
-                warnings.warn(
-                    f"transcription {self.name!r} has no option {key!r} (ignored); its options are: "
-                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
-                    UnknownOptionWarning, stacklevel=3,
-                )
-                continue
+                raise unknown_option(f"transcription {self.name!r}", key, self.option_defaults)
             self.options[key] = value
 
     # -- hooks ------------------------------------------------------------------------
