@@ -163,6 +163,15 @@ def test_compare_flags_slower_and_less_accurate_cases(sequential, tmp_path, caps
     assert "slower" in text and "bench-lq/lg/ipopt/n12xk1" in text and "less accurate" in text
 
 
+class PickyLG(registry.get("transcriptions", "lg")):
+    name = "picky-lg"
+    min_nodes = 8
+
+    @classmethod
+    def supports(cls, problem_cls):
+        return problem_cls.name != "bench-double-integrator"
+
+
 def test_case_selection_profiles_and_skips():
     sel = selection_from_profile("quick")
     cases, skipped, notes = build_cases(sel)
@@ -185,16 +194,8 @@ def test_case_selection_profiles_and_skips():
     # a problem's own recommended method (set per instance) is used for 'default'
     c, _, _ = build_cases(Selection(problems=["bench-lq-default"], transcriptions=["lg"], nodes=[None]))
     assert (c[0]["nodes"], c[0]["intervals"], c[0]["default_method"]) == (8, 2, True)
-    # a combination an entry cannot do is skipped with the reason
-
-    class PickyLG(registry.get("transcriptions", "lg")):
-        name = "picky-lg"
-        min_nodes = 8
-
-        @classmethod
-        def supports(cls, problem_cls):
-            return problem_cls.name != "bench-double-integrator"
-
+    # a combination an entry cannot do is skipped with the reason (PickyLG: module level, so that
+    # a worker could import it; a class defined in a function is skipped as unimportable)
     registry.register("transcriptions", "picky-lg", PickyLG)
     try:
         cases, skipped, _ = build_cases(Selection(problems=["bench-lq", "bench-double-integrator"],

@@ -36,8 +36,8 @@ def run_bench(selection: Selection, out: str | None = "bench-out", timeout: floa
     t0 = time.time()
     cases, skipped, notes = build_cases(selection)
     results = run_cases(cases, timeout=timeout, jobs=jobs, scheduler=scheduler, progress=progress)
-    opts = {"problems": selection.problems, "transcriptions": selection.transcriptions,
-            "solvers": selection.solvers, "nodes": list(selection.nodes),
+    opts = {"problems": _labels(selection.problems), "transcriptions": _labels(selection.transcriptions),
+            "solvers": _labels(selection.solvers), "nodes": list(selection.nodes),
             "intervals": list(selection.intervals), "params": selection.params,
             "solver_options": selection.options, "timeout_s": timeout, "jobs": jobs,
             "scheduler": _scheduler_label(scheduler),
@@ -46,6 +46,14 @@ def run_bench(selection: Selection, out: str | None = "bench-out", timeout: floa
     meta["notes"] = notes
     files = write_all(out, meta, results, skipped, figures=figures) if out is not None else {}
     return {"meta": meta, "cases": results, "skipped": skipped, "notes": notes, "files": files}
+
+
+def _labels(items):
+    """Names as given; a class given directly as its ``module:qualname`` (JSON-able)."""
+    if items is None:
+        return None
+    return [i if isinstance(i, str) else f"{getattr(i, '__module__', '?')}:{getattr(i, '__qualname__', i)}"
+            for i in items]
 
 
 def _scheduler_label(scheduler: Any) -> str | None:

@@ -64,9 +64,10 @@ PROFILES: dict[str, Profile] = {
 class Selection:
     """What the user asked for (resolved against the registry by :func:`build_cases`)."""
 
-    problems: Sequence[str] | None = None
-    transcriptions: Sequence[str] | None = None
-    solvers: Sequence[str] | None = None
+    #: registry names, ``module:Class`` targets, or classes
+    problems: Sequence[Any] | None = None
+    transcriptions: Sequence[Any] | None = None
+    solvers: Sequence[Any] | None = None
     nodes: Sequence[int | None] = (None,)
     intervals: Sequence[int | None] = (None,)
     params: dict[str, dict[str, Any]] = field(default_factory=dict)   # problem -> settings
@@ -112,13 +113,45 @@ def _target(obj: Any) -> str | None:
     return f"{mod}:{qn}"
 
 
-def _pick(kind: str, names: Sequence[str] | None, strict: bool, notes: list[str]) -> list[str]:
+def worker_importable(obj: Any) -> str | None:
+    """Why a benchmark worker (a fresh Python process) could not import ``obj``, or None.
+
+    A class defined in the running script (``__main__``), inside a function, or in a
+    module that the worker's ``sys.path`` does not reach cannot be imported there.
+    """
+    import importlib.util
+
+    mod = getattr(obj, "__module__", None)
+    qn = getattr(obj, "__qualname__", getattr(obj, "__name__", "?"))
+    if mod == "__main__":
+        return (f"class {qn} is defined in __main__ (the running script), which a benchmark worker "
+                "process cannot import")
+    if not mod or "<locals>" in str(qn):
+        return f"class {qn} is defined inside a function, which a benchmark worker process cannot import"
+    try:
+        if importlib.util.find_spec(mod) is None:
+            return f"module {mod!r} of class {qn} is not on the Python path of a benchmark worker"
+    except (ImportError, ValueError) as exc:
+        return f"module {mod!r} of class {qn} cannot be found by a benchmark worker ({exc})"
+    return None
+
+
+def _pick(kind: str, names: Sequence[Any] | None, strict: bool, notes: list[str]) -> list[Any]:
     avail = registry.available(kind)
     if names is None:
         return avail
     out = []
     for n in names:
+        if isinstance(n, type):               # a class given directly (Python API)
+            from ..plugins import check_kind
+
+            check_kind(kind, n)
+            out.append(n)
+            continue
         if n in avail:
+            out.append(n)
+        elif isinstance(n, str) and ":" in n:
+            registry.get(kind, n)               # module:Class, like `ocp solve`; raises if it cannot import
             out.append(n)
         elif strict:
             registry.get(kind, n)  # raises UnknownNameError naming the available ones
@@ -212,10 +245,14 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
     intervals = list(dict.fromkeys(sel.intervals or [None]))
     cases, skipped = [], []
     syspath = [p for p in sys.path if p]
-    for pname, tname, sname in itertools.product(problems, transcriptions, solvers):
-        pcls = registry.get("problems", pname)
-        tcls = registry.get("transcriptions", tname)
-        scls = registry.get("solvers", sname)
+    def entry(kind: str, item: Any) -> tuple[str, Any]:
+        if isinstance(item, type):            # a class given directly: its name, and itself
+            return str(getattr(item, "name", None) or item.__qualname__), item
+        return item, registry.get(kind, item)
+
+    for pitem, titem, sitem in itertools.product(problems, transcriptions, solvers):
+        (pname, pcls), (tname, tcls), (sname, scls) = (entry("problems", pitem), entry("transcriptions", titem),
+                                                       entry("solvers", sitem))
         dm = _default_method(pcls, sel.params.get(pname, {}))
         seen = set()
         for n, k in itertools.product(nodes, intervals):
@@ -249,6 +286,14 @@ def build_cases(sel: Selection) -> tuple[list[dict], list[dict], list[str]]:
             }
             case["id"] = case_id(case)
             why = incompatibility(pcls, tcls, scls, n_eff)
+            unreachable = [f"{label} {name!r}: {r}" for label, name, obj in
+                           (("problem", pname, pcls), ("transcription", tname, tcls), ("solver", sname, scls))
+                           for r in [worker_importable(obj)] if r]
+            if unreachable:
+                why = ("; ".join(unreachable) + "; define it in a module on the Python path and name "
+                       "it as module:Class (e.g. --problems mymodule:MyProblem)")
+                if why not in notes:
+                    notes.append(why)
             if why:
                 skipped.append({"case": case, "reason": why})
             else:

@@ -29,7 +29,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--profile", choices=sorted(PROFILES), default=None,
                    help="a predefined selection: " + "; ".join(
                        f"{p.name}: {p.description}" for p in PROFILES.values()))
-    b.add_argument("--problems", help="comma-separated problem names (default: all registered)")
+    b.add_argument("--problems", help="comma-separated problem names or module:Class (as for `ocp solve`; "
+                                      "default: all registered)")
     b.add_argument("--transcriptions", help="comma-separated transcription names (default: all)")
     b.add_argument("--solvers", help="comma-separated solver names (default: all)")
     b.add_argument("--nodes", help="nodes per interval, comma-separated; 'default' = the problem's")

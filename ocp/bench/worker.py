@@ -45,8 +45,16 @@ def _resolve(kind: str, case: dict) -> Any:
     if target:
         try:
             return _import(target)
-        except Exception:  # noqa: BLE001 - fall back to the registry name
-            pass
+        except Exception as exc:  # noqa: BLE001 - fall back to the registry name
+            name = case[kind[:-1]]
+            if ":" in name or name not in registry.entries(kind):
+                from ..errors import PluginError
+
+                raise PluginError(
+                    f"the benchmark worker cannot import {kind[:-1]} {target!r} "
+                    f"({type(exc).__name__}: {exc}); a class must be importable by a fresh Python "
+                    "process: define it in a module on the Python path (not in the running script) "
+                    "and name it as module:Class") from exc
     return registry.get(kind, case[kind[:-1]])
 
 
