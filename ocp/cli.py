@@ -20,7 +20,8 @@ from typing import Any, Sequence
 
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
              "final_time", "terminal_error", "max_path_violation", "propagation_error",
-             "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints")
+             "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints",
+             "intervals", "mesh")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,14 +75,23 @@ def _options(items: Sequence[str]) -> dict[str, Any]:
 
 
 class _Live:
-    """Live progress: iteration, objective, infeasibility, elapsed time."""
+    """Live progress: iteration, objective, infeasibility, elapsed time.
+
+    On a terminal a live status line (rich); otherwise (standard error redirected to a
+    file or a pipe) a plain line every few seconds (:class:`ocp.progress.ProgressLines`).
+    """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.t0 = time.perf_counter()
         self.console = None
         self.status = None
-        if enabled:
+        self.lines = None
+        if enabled and not sys.stderr.isatty():
+            from .progress import ProgressLines
+
+            self.lines = ProgressLines(sys.stderr)
+        elif enabled:
             from rich.console import Console
 
             self.console = Console(stderr=True)
@@ -89,6 +99,8 @@ class _Live:
             self.status.__enter__()
 
     def __call__(self, it: int, f: float, inf: float, extras: dict) -> None:
+        if self.lines is not None:
+            self.lines(it, f, inf, extras)
         if self.status is not None:
             self.status.update(
                 f"iteration {it:4d}  objective {f: .8e}  infeasibility {inf:.2e}  "
@@ -171,7 +183,8 @@ def cmd_solve(args) -> int:
 
         table = Table(title=f"{problem.name}: {sol.transcription} / {sol.solver}", show_header=False)
         for k in JSON_KEYS[3:]:
-            table.add_row(k, _fmt(data[k]))
+            if k != "mesh":               # the interval lengths: in --json, too long for the table
+                table.add_row(k, _fmt(data[k]))
         notes = getattr(args, "plugin_warnings", [])
         if notes:
             table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
@@ -192,9 +205,6 @@ def cmd_solve(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from rich.console import Console
-    from rich.table import Table
-
     from . import registry
 
     rows = registry.listing()
@@ -203,19 +213,9 @@ def cmd_list(args) -> int:
     if getattr(args, "json", False):
         _write_json({"entries": rows}, "-")
         return 0
-    table = Table(title="ocpkit registry")
-    for col in ("kind", "name", "package", "loaded", "summary"):
-        table.add_column(col)
-    for row in rows:
-        pkg = f"{row['package']} {row['version']}".strip()
-        if row["loaded"] and not row["error"]:
-            state = "yes"
-        elif row["loaded"] or row["refused"]:
-            state = str(row["error"])          # "unusable: ..." / "refused: ..."
-        else:
-            state = f"no: {row['error']}"
-        table.add_row(row["kind"], row["name"], pkg, state, row["summary"])
-    Console(width=160).print(table)
+    from .listing import format_listing
+
+    sys.stdout.write(format_listing(rows, width=100) + "\n")   # plain text, <= 100 columns
     return 0
 
 

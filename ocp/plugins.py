@@ -135,8 +135,11 @@ def with_options(backend: Any, options: dict) -> Any:
     native = getattr(backend, "native_options", None)
     if isinstance(native, dict):
         new.native_options = dict(native)
+    from solvers.base import python_scalar
+
     known = getattr(backend, "option_defaults", {}) or {}
     for key, value in options.items():
+        value = python_scalar(value)
         if key in known:
             new.options[key] = value
         elif isinstance(native, dict):

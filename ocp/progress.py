@@ -62,3 +62,43 @@ def interrupted_result(nlp, backend_name: str, guard: GuardedProgress) -> NLPRes
         pass
     res.message += " (the backend returned no iterate: the initial point is reported)"
     return guard.finish(res)
+
+
+#: Seconds between two progress lines when the output is not a terminal.
+LINE_EVERY_S = 5.0
+
+
+class ProgressLines:
+    """A progress callback that writes one plain line every few seconds.
+
+    For output that is not a terminal (a log file, CI), where a live display shows
+    nothing: ``ocp: iteration 41  objective 1.25392881e+01  infeasibility 3.1e-09  elapsed 5.0 s``
+    at most every ``every`` seconds (default :data:`LINE_EVERY_S`).
+
+    Parameters
+    ----------
+    stream : file-like
+        Where the lines go (the CLI: standard error).
+    every : float, optional
+        Seconds between two lines.
+    """
+
+    def __init__(self, stream, every: float | None = None):
+        import time
+
+        self.stream = stream
+        self.every = LINE_EVERY_S if every is None else float(every)
+        self.t0 = self.last = time.perf_counter()
+        self.lines = 0
+
+    def __call__(self, it: int, f: float, inf: float, extras: dict) -> None:
+        import time
+
+        now = time.perf_counter()
+        if now - self.last < self.every:
+            return
+        self.last = now
+        self.lines += 1
+        self.stream.write(f"ocp: iteration {it:d}  objective {f: .8e}  infeasibility {inf:.1e}  "
+                          f"elapsed {now - self.t0:.1f} s\n")
+        self.stream.flush()

@@ -304,6 +304,9 @@ class Solution:
             "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
             "n_variables": int(self.stats.get("n_variables", 0)),
             "n_constraints": int(self.stats.get("n_constraints", 0)),
+            # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
+            "intervals": self.stats.get("intervals"),
+            "mesh": self.stats.get("mesh"),
         }
 
     def as_guess(self, t=None, multipliers: bool = False) -> dict[str, Any]:

@@ -46,17 +46,20 @@ def resolve_problem(problem: Any, **settings: Any):
     return problem
 
 
-def _check_int(name: str, value: Any, minimum: int) -> None:
+def _check_int(name: str, value: Any, minimum: int):
+    """``value`` checked as a whole number >= ``minimum`` (numpy integers accepted and made
+    ``int``; for ``nodes`` also a list or array of them); ``None`` stays ``None``."""
+    import numpy as np
+
     if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, int):
-        if isinstance(value, (list, tuple)) and name == "nodes":
-            for v in value:
-                _check_int(name, v, minimum)
-            return
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (list, tuple, np.ndarray)) and name == "nodes":
+            return [_check_int(name, v, minimum) for v in np.asarray(value, dtype=object).reshape(-1)]
         raise MethodOptionError(f"{name} must be a whole number >= {minimum}, got {value!r}")
     if value < minimum:
         raise MethodOptionError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
 
 
 def resolve_transcription(transcription: Any, nodes=None, intervals=None, mesh=None, options=None):
@@ -233,8 +236,8 @@ def default_method(problem: Any, transcription: Any, nodes: Any, intervals: Any,
             merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
-    _check_int("nodes", nodes, 1)
-    _check_int("intervals", intervals, 1)
+    nodes = _check_int("nodes", nodes, 1)
+    intervals = _check_int("intervals", intervals, 1)
     return transcription, nodes, intervals, mesh, options
 
 

@@ -15,6 +15,14 @@ from ocp.errors import unknown_option
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 
+def python_scalar(value: Any) -> Any:
+    """A numpy scalar (``np.int64(5)``, ``np.float64(1e-8)``, ``np.bool_``) as the Python
+    number it is; anything else unchanged (native solvers take Python numbers)."""
+    import numpy as np
+
+    return value.item() if isinstance(value, np.generic) else value
+
+
 class Backend:
     """Base class of NLP backends.
 
@@ -51,6 +59,7 @@ class Backend:
         self.options = dict(self.option_defaults)
         self.native_options: dict[str, Any] = {}
         for key, value in options.items():
+            value = python_scalar(value)
             if key in self.option_defaults:
                 self.options[key] = value
             elif self.passthrough_options:

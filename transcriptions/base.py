@@ -152,6 +152,11 @@ class Transcription:
         self.nodes = self.default_nodes if nodes is None else nodes
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer, list, tuple, np.ndarray)):
             raise MethodOptionError(f"nodes must be a whole number >= {self.min_nodes}, got {nodes!r}")
+        if isinstance(self.nodes, np.integer):        # numpy integers are whole numbers too
+            self.nodes = int(self.nodes)
+        elif isinstance(self.nodes, (list, tuple, np.ndarray)):
+            self.nodes = [int(n) if isinstance(n, (int, np.integer)) and not isinstance(n, bool) else n
+                          for n in np.asarray(self.nodes, dtype=object).reshape(-1)]
         self.boundaries = mesh_boundaries(intervals, mesh)
         self.degrees = as_degrees(self.nodes, len(self.boundaries) - 1, self.min_nodes)
         self.free_boundaries = _check_free_boundaries(free, self.boundaries, self.min_boundary_gap)
@@ -659,6 +664,8 @@ class TranscribedProblem:
                 "n_constraints": nlp.m,
                 "nodes": tr.nodes if isinstance(tr.nodes, int) else list(tr.nodes),
                 "intervals": tr.intervals,
+                # relative interval lengths (the mesh= argument; the optimised ones with free mesh points)
+                "mesh": [float(v) for v in np.diff(lay.boundaries) / 2.0],
                 "native_status": str(result.native_status),
                 "max_nlp_violation": float(nlp.violation(result.x, result.g)) if result.g is not None and len(result.g) == nlp.m else math.nan,
                 **{k: v for k, v in result.stats.items() if isinstance(v, (int, float, str, bool))},

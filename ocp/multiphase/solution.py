@@ -166,6 +166,8 @@ class MultiPhaseSolution:
             "n_variables": int(self.stats.get("n_variables", 0)),
             "n_constraints": int(self.stats.get("n_constraints", 0)),
             "phases": list(self.phases),
+            "intervals": {n: s.stats.get("intervals") for n, s in self.phases.items()},
+            "mesh": {n: s.stats.get("mesh") for n, s in self.phases.items()},
         }
 
     def plot(self, directory) -> list[str]:

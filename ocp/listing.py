@@ -1,0 +1,55 @@
+"""``ocp list`` as plain text that fits a width (100 columns by default).
+
+One section per kind, one line per registry entry: name, package and version, and the
+first line of its docstring with the reStructuredText markup taken out (````x```` -> ``x``,
+``:class:`ocp.X``` -> ``ocp.X``), cut to the width.  An entry that failed to load or was
+refused gets its reason on the following, indented lines, wrapped to the width.
+"""
+
+from __future__ import annotations
+
+import re
+import textwrap
+from typing import Any, Sequence
+
+_ROLE = re.compile(r":[a-zA-Z_:]+:`~?([^`]*)`")
+_LITERAL = re.compile(r"``([^`]*)``")
+_REF = re.compile(r"`([^`<]*?)\s*(?:<[^>]*>)?`_{0,2}")
+
+
+def plain(text: str) -> str:
+    """``text`` without reStructuredText roles, literals and link markup."""
+    text = _ROLE.sub(lambda m: m.group(1).split(".")[-1] if m.group(0).find("~") > 0 else m.group(1), text)
+    text = _LITERAL.sub(r"\1", text)
+    text = _REF.sub(r"\1", text)
+    return " ".join(text.split())
+
+
+def _cut(text: str, width: int) -> str:
+    return text if len(text) <= width else text[: max(width - 3, 0)].rstrip() + "..."
+
+
+def format_listing(rows: Sequence[dict[str, Any]], width: int = 100) -> str:
+    """The registry listing (:func:`ocp.registry.listing` rows) as plain text lines <= ``width``.
+
+    One section per kind; per entry its name, package and version, and the summary; for
+    an entry that did not load (``no: <error>``), is unusable or was refused, the reason
+    on the following, indented lines.
+    """
+    name_w = min(24, max([4] + [len(r["name"]) for r in rows]))
+    pkg_w = min(30, max([7] + [len(f"{r['package']} {r['version']}".strip()) for r in rows]))
+    rest = max(width - 2 - name_w - 2 - pkg_w - 2, 10)
+    out: list[str] = []
+    for kind in dict.fromkeys(r["kind"] for r in rows):
+        out.append(kind)
+        for r in (r for r in rows if r["kind"] == kind):
+            ok = r["loaded"] and not r["error"]
+            pkg = f"{r['package']} {r['version']}".strip()
+            summary = plain(r.get("summary") or "") if ok else ""
+            out.append(f"  {_cut(r['name'], name_w).ljust(name_w)}  {_cut(pkg, pkg_w).ljust(pkg_w)}  "
+                       f"{_cut(summary, rest)}".rstrip())
+            if not ok:     # "unusable: ..." / "refused: ..." as they are, "no: <the import error>"
+                why = str(r["error"] or "") if (r["loaded"] or r.get("refused")) else f"no: {r['error']}"
+                out.extend(textwrap.wrap(plain(why), width=width, initial_indent="      ",
+                                         subsequent_indent="      "))
+    return "\n".join(out)
