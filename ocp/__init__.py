@@ -29,12 +29,14 @@ from .problem import FreeTime, Method, OptimalControlProblem, Variable
 from .solution import Solution
 from .solve import solve
 from .prepare import PreparedProblem, prepare
+from .plotting import plot_compare, plot_path
 from . import transforms  # noqa: E402 - ocp.transforms.TerminalConstraintConversion, ...
 
 __version__ = "0.1.0"
 
 __all__ = [
     "OptimalControlProblem", "Variable", "FreeTime", "Method", "solve", "prepare", "PreparedProblem",
+    "plot_compare", "plot_path",
     "Solution",
     "load_solution", "compile_problem", "ProblemModel", "NLP", "NLPResult", "STATUSES",
     "OcpError", "ProblemDefinitionError", "BoundsError", "UnreachableTargetError",

@@ -180,6 +180,8 @@ class OptimalControlProblem(ProblemInfo):
 
     # Metadata used by the library, the CLI and the benchmark suite (and those of ProblemInfo).
     plot_groups: Mapping[str, Sequence[str]] = {}
+    #: two state names drawn as an x-y path by ``sol.plot()`` (``trajectory_3d``: three, in 3-D)
+    trajectory_2d: Sequence[str] | None = None
     trajectory_3d: Sequence[str] | None = None
 
     # -- the functions of the problem -------------------------------------------------

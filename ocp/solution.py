@@ -319,8 +319,14 @@ class Solution:
 
         return solution_guess(self, t, multipliers)
 
-    def plot(self, directory) -> list[str]:
-        """Write figures (states, controls; position/speed/3-D where the problem has them)."""
+    def plot(self, directory=None):
+        """The figures of this solution (:func:`ocp.plotting.plot_solution`): states, controls,
+        the problem's ``plot_groups``, its x-y (``trajectory_2d``) and 3-D (``trajectory_3d``)
+        paths; axes with the declared units.
+
+        Returns a :class:`ocp.plotting.Figures` (name -> ``matplotlib.figure.Figure``); with
+        ``directory`` the figures are also written there as PNG files (``.paths``).
+        """
         from .plotting import plot_solution
 
         return plot_solution(self, directory)

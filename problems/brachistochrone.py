@@ -71,6 +71,7 @@ class Brachistochrone(ocp.OptimalControlProblem):
     description = "bead on a wire under gravity, minimum time (Dymos data by default)"
     tolerance = 1e-8
     plot_groups = {"position": ["x", "y"]}
+    trajectory_2d = ("x", "y")
 
     def __init__(self, variant: str = "2b", g: float | None = None, x_final: float | None = None,
                  y_final: float | None = None):

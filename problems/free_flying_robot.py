@@ -29,6 +29,7 @@ class FreeFlyingRobot(ocp.OptimalControlProblem):
     """Free-flying robot: planar rigid body with two split thrusters, minimum fuel in 12 s."""
 
     name = "free-flying-robot"
+    trajectory_2d = ("x", "y")
     description = "free-flying robot with split thrusters, L1 (fuel) cost, bang-off-bang (Betts 6.13)"
     source = ("Sakawa 1999; Betts 2nd ed. ex. 6.13 (7.910154646); GPOPS-II 7.9101902 "
               "(pycollo test); benchmark-problems.md 11")

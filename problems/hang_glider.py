@@ -51,6 +51,7 @@ class HangGlider(ocp.OptimalControlProblem):
     sense = "max"
     tolerance = 1e-6
     plot_groups = {"path": ["x", "y"]}
+    trajectory_2d = ("x", "y")
 
     def __init__(self, variant: str = "betts"):
         if variant not in VARIANTS:

@@ -83,7 +83,7 @@ def test_plot_writes_figures(tmp_path):
     from problems.quadrotor import Quadrotor
 
     sol = ocp.solve(Quadrotor(), nodes=12, verify=False)
-    files = sol.plot(tmp_path)
+    files = sol.plot(tmp_path).paths       # sol.plot returns the figures; .paths the files written
     names = {p.split("/")[-1] for p in files}
     assert {"states.png", "controls.png", "position.png", "speed.png", "trajectory_3d.png"} <= names
     for p in files:
