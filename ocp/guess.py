@@ -112,12 +112,11 @@ def check_names(guess: Mapping, model, what: str) -> None:
         if not isinstance(part, Mapping):
             raise MethodOptionError(f"{what}: {key!r} must be a dict name -> values, got "
                                     f"{type(part).__name__}")
-        unknown = [n for n in part if n not in names]
-        if unknown:
-            raise MethodOptionError(
-                f"{what} names {', '.join(map(repr, unknown))} under {key!r}, which "
-                f"{'is' if len(unknown) == 1 else 'are'} not among the {key} of problem "
-                f"{model.name!r}; the {key} are: {', '.join(names) or 'none'}")
+        for n in part:
+            if n not in names:
+                raise MethodOptionError(
+                    f"{what}: {n!r} under {key!r} is not one of the {key} of problem {model.name!r}; "
+                    f"the {key} are: {', '.join(names) or 'none'}")
 
 
 def take_warm_start(solver: Any, options: dict) -> tuple[bool, dict]:

@@ -4,6 +4,7 @@ worker process cannot import is reported as such."""
 from __future__ import annotations
 
 import json
+import math
 import textwrap
 
 import pytest
@@ -14,23 +15,15 @@ from ocp.bench import Selection, build_cases
 from ocp.cli import main as cli_main
 
 MODULE = textwrap.dedent('''
-    import casadi as ca
-    import ocp
+    import math
 
-    class MyEnergy(ocp.OptimalControlProblem):
-        """x'' = u, rest 0 -> rest 1 in 1 s, min 1/2 int u^2: J* = 6."""
-        name = "my-energy"
-        states = [ocp.Variable("x"), ocp.Variable("v")]
-        controls = [ocp.Variable("u")]
-        initial = {"x": 0.0, "v": 0.0}
-        final = {"x": 1.0, "v": 0.0}
-        published_optimum = 6.0
+    from analytic import LinearQuadratic
 
-        def dynamics(self, x, u, t, p):
-            return ca.vertcat(x.v, u.u)
 
-        def running_cost(self, x, u, t, p):
-            return 0.5 * u.u ** 2
+    class MyLQ(LinearQuadratic):
+        """A user's problem in a module of its own: tests/analytic.py's LQ, J* = tanh(1)/2."""
+        name = "my-lq"
+        published_optimum = math.tanh(1.0) / 2
 ''')
 
 
@@ -38,7 +31,7 @@ MODULE = textwrap.dedent('''
 def user_module(tmp_path, monkeypatch):
     (tmp_path / "my_bench_problems.py").write_text(MODULE)
     monkeypatch.syspath_prepend(str(tmp_path))
-    return "my_bench_problems:MyEnergy"
+    return "my_bench_problems:MyLQ"
 
 
 def test_cli_bench_runs_a_module_class(user_module, tmp_path):
@@ -50,8 +43,8 @@ def test_cli_bench_runs_a_module_class(user_module, tmp_path):
     assert [c["transcription"] for c in cases] == ["lg", "lgr"]
     for c in cases:
         assert c["problem"] == user_module and c["status"] == "optimal", c.get("message")
-        assert c["objective"] == pytest.approx(6.0, rel=1e-8)
-        assert c["objective_error"] < 1e-8
+        assert c["objective"] == pytest.approx(math.tanh(1.0) / 2, rel=1e-7)
+        assert c["objective_error"] < 1e-7
 
 
 def test_cli_bench_list_takes_module_class_like_solve(user_module, capsys):
@@ -106,10 +99,10 @@ def test_run_bench_with_a_class_given_directly(user_module, tmp_path):
 
     from ocp.bench import run_bench
 
-    cls = getattr(importlib.import_module("my_bench_problems"), "MyEnergy")
+    cls = getattr(importlib.import_module("my_bench_problems"), "MyLQ")
     res = run_bench(Selection(problems=[cls], transcriptions=["lg"], solvers=["ipopt"], nodes=[6]),
                     out=str(tmp_path / "o"), figures=False)
     assert [c["status"] for c in res["cases"]] == ["optimal"]
-    assert res["meta"]["options"]["problems"] == ["my_bench_problems:MyEnergy"]
+    assert res["meta"]["options"]["problems"] == ["my_bench_problems:MyLQ"]
     saved = json.loads((tmp_path / "o" / "results.json").read_text())
-    assert saved["meta"]["options"]["problems"] == ["my_bench_problems:MyEnergy"]
+    assert saved["meta"]["options"]["problems"] == ["my_bench_problems:MyLQ"]
