@@ -659,8 +659,10 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             current_guess = pm.guess
         if pm.multipliers is not None and not transforms:
             current_guess["multipliers"] = pm.multipliers
-            if is_ipopt(solver) and "warm_start" not in given:
-                solver_options["warm_start"] = True
+        if is_ipopt(solver) and "warm_start" not in given:
+            # IPOPT's warm-start mode exactly when this NLP starts from moved multipliers
+            solver_options["warm_start"] = bool(isinstance(current_guess, dict)
+                                                and current_guess.get("multipliers") is not None)
 
     assert sol is not None
     errors = pm.errors
