@@ -340,12 +340,9 @@ def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], bou
 
 def guess_from_solution(sol, tau: np.ndarray) -> dict[str, Any]:
     """A guess dict (Transcription.initial_guess format) from ``sol`` at normalised times ``tau``."""
-    t = sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5
-    v = sol.interpolate(t)
-    return {"t": t, "t0": float(sol.t0), "tf": float(sol.tf),
-            "states": {n: np.asarray(a) for n, a in v["states"].items()},
-            "controls": {n: np.asarray(a) for n, a in v["controls"].items()},
-            "parameters": dict(sol.parameters)}
+    from .guess import solution_guess
+
+    return solution_guess(sol, sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5)
 
 
 def make_options(mesh_tolerance: float, max_mesh_iterations: int | None, mesh_options: dict | None) -> MeshOptions:
@@ -607,7 +604,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None:
-            merged = dict(dm.options)
+            merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
     if solver is None:
@@ -662,8 +659,10 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             current_guess = pm.guess
         if pm.multipliers is not None and not transforms:
             current_guess["multipliers"] = pm.multipliers
-            if is_ipopt(solver) and "warm_start" not in given:
-                solver_options["warm_start"] = True
+        if is_ipopt(solver) and "warm_start" not in given:
+            # IPOPT's warm-start mode exactly when this NLP starts from moved multipliers
+            solver_options["warm_start"] = bool(isinstance(current_guess, dict)
+                                                and current_guess.get("multipliers") is not None)
 
     assert sol is not None
     errors = pm.errors

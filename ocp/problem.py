@@ -13,7 +13,7 @@ CasADi operations::
         tf = ocp.FreeTime(lower=0.5, upper=10.0, guess=3.0)
 
         def dynamics(self, x, u, t, p):
-            return ca.vertcat(x[1], u[0])
+            return ca.vertcat(x.v, u.u)   # x["v"] and x[1] work too
 
         def terminal_cost(self, t0, x0, tf, xf, p):
             return tf
@@ -24,6 +24,7 @@ The problem is
     subject to x' = f(x, u, t, p),
                g_lo <= g(x, u, t, p) <= g_up            (path constraints)
                e_lo <= e(t0, x(t0), tf, x(tf), p) <= e_up (boundary constraints)
+               q_lo <= int_{t0}^{tf} q(x, u, t, p) dt <= q_up (integral constraints)
                variable bounds, fixed initial/final values.
 
 This module depends on numpy and casadi only.
@@ -90,7 +91,12 @@ class FreeTime:
 
 @dataclass
 class Method:
-    """A recommended default method of a problem (used when the caller names none)."""
+    """A recommended default method of a problem (used when the caller names none).
+
+    ``options`` are options of ``solver``: they apply when the solve uses that solver
+    (the caller names none, or names this one), never to another backend, which would
+    refuse them as unknown options (:meth:`options_for`).
+    """
 
     transcription: str = "lg"
     nodes: int | None = None
@@ -99,6 +105,14 @@ class Method:
     options: dict = field(default_factory=dict)
     #: relative interval lengths (a non-uniform mesh; overrides ``intervals``)
     mesh: list[float] | None = None
+
+    def options_for(self, solver: Any = None) -> dict:
+        """``options`` when ``solver`` (a name, class or instance; None: the default) is
+        this method's solver, else ``{}``."""
+        if solver is None:
+            return dict(self.options)
+        name = solver if isinstance(solver, str) else getattr(solver, "name", None)
+        return dict(self.options) if name == self.solver else {}
 
 
 class ProblemInfo:
@@ -129,7 +143,13 @@ class OptimalControlProblem(ProblemInfo):
 
     Subclasses set the class (or instance) attributes and override the
     methods they need.  Every method receives CasADi column vectors ``x``,
-    ``u``, ``p`` in declaration order and a scalar time ``t``.
+    ``u``, ``p`` (and ``x0``, ``xf``) in declaration order and a scalar time
+    ``t``.  Their entries can be read by position (``x[1]``) or by the
+    declared name (``x["v"]`` or ``x.v``; :class:`ocp.named.NamedSX`); a name
+    that is not declared raises a :class:`~ocp.errors.ProblemDefinitionError`
+    naming the problem, the method and the valid names.  A name that is also
+    an attribute of ``casadi.SX`` (``T``, ``shape``, ``size``, ...) reads the
+    SX attribute with the dot: write ``x["T"]`` for a state called ``T``.
 
     Attributes
     ----------
@@ -160,6 +180,8 @@ class OptimalControlProblem(ProblemInfo):
 
     # Metadata used by the library, the CLI and the benchmark suite (and those of ProblemInfo).
     plot_groups: Mapping[str, Sequence[str]] = {}
+    #: two state names drawn as an x-y path by ``sol.plot()`` (``trajectory_3d``: three, in 3-D)
+    trajectory_2d: Sequence[str] | None = None
     trajectory_3d: Sequence[str] | None = None
 
     # -- the functions of the problem -------------------------------------------------
@@ -184,6 +206,15 @@ class OptimalControlProblem(ProblemInfo):
 
     def boundary_constraints(self, t0, x0, tf, xf, p) -> list[tuple[Any, float, float]]:
         """Boundary constraints as a list of ``(expression, lower, upper)``; default none."""
+        return []
+
+    def integral_constraints(self, x, u, t, p) -> list[tuple[Any, float, float]]:
+        """Integral constraints as a list of ``(expression, lower, upper)``; default none.
+
+        Each item means ``lower <= int_{t0}^{tf} expression dt <= upper``.  Every
+        transcription integrates the expression with its own quadrature (the one of
+        the running cost); the multipliers are in ``sol.extras["lam_integral"]``.
+        """
         return []
 
     def guess(self) -> Mapping[str, Any] | None:

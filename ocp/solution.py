@@ -274,13 +274,15 @@ class Solution:
         with a free final time it equals ``-dPhi/dtf``: 0 for a Lagrange-form
         minimum-time problem (``J = int 1 dt``), -1 for ``terminal_cost = tf``.
         Path-constraint terms ``mu^T c`` vanish by complementarity
-        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points).
+        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points);
+        integral constraints add ``nu^T q`` with their constant multipliers
+        ``extras["lam_integral"]``.
         """
         if self.costate_values is None or self._model is None:
             return None
         from .model import hamiltonian_function
 
-        H = hamiltonian_function(self._model)
+        H = hamiltonian_function(self._model, self.extras.get("lam_integral"))
         c = self.colloc_index
         n = len(c)
         P = np.tile(self.parameter_values[:, None], (1, n))
@@ -302,10 +304,29 @@ class Solution:
             "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
             "n_variables": int(self.stats.get("n_variables", 0)),
             "n_constraints": int(self.stats.get("n_constraints", 0)),
+            # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
+            "intervals": self.stats.get("intervals"),
+            "mesh": self.stats.get("mesh"),
         }
 
-    def plot(self, directory) -> list[str]:
-        """Write figures (states, controls; position/speed/3-D where the problem has them)."""
+    def as_guess(self, t=None, multipliers: bool = False) -> dict[str, Any]:
+        """This solution as an initial guess dict (see :func:`ocp.guess.solution_guess`).
+
+        ``ocp.solve(problem, guess=sol)`` does this itself; with ``warm_start=True`` it
+        also passes the multipliers (``multipliers=True`` here).
+        """
+        from .guess import solution_guess
+
+        return solution_guess(self, t, multipliers)
+
+    def plot(self, directory=None):
+        """The figures of this solution (:func:`ocp.plotting.plot_solution`): states, controls,
+        the problem's ``plot_groups``, its x-y (``trajectory_2d``) and 3-D (``trajectory_3d``)
+        paths; axes with the declared units.
+
+        Returns a :class:`ocp.plotting.Figures` (name -> ``matplotlib.figure.Figure``); with
+        ``directory`` the figures are also written there as PNG files (``.paths``).
+        """
         from .plotting import plot_solution
 
         return plot_solution(self, directory)

@@ -9,11 +9,18 @@ unknown option gives a warning that lists the known ones.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
-from ocp.errors import UnknownOptionWarning
+from ocp.errors import unknown_option
 from ocp.nlp import NLP, NLPResult, ProgressCallback
+
+
+def python_scalar(value: Any) -> Any:
+    """A numpy scalar (``np.int64(5)``, ``np.float64(1e-8)``, ``np.bool_``) as the Python
+    number it is; anything else unchanged (native solvers take Python numbers)."""
+    import numpy as np
+
+    return value.item() if isinstance(value, np.generic) else value
 
 
 class Backend:
@@ -32,8 +39,11 @@ class Backend:
     option_defaults : dict
         Known options and their defaults.
     passthrough_options : bool
-        When True, unknown options are passed to the native solver (after
-        its own validation) instead of warned about.
+        When True, options that are not in ``option_defaults`` go to the native
+        solver (``native_options``), checked by :meth:`check_native_options`.
+
+    An option that is neither raises :class:`ocp.MethodOptionError` naming it and
+    listing the known ones, when the backend is created (before any solve).
     """
 
     name: str = "base"
@@ -49,16 +59,23 @@ class Backend:
         self.options = dict(self.option_defaults)
         self.native_options: dict[str, Any] = {}
         for key, value in options.items():
+            value = python_scalar(value)
             if key in self.option_defaults:
                 self.options[key] = value
             elif self.passthrough_options:
                 self.native_options[key] = value
             else:
-                warnings.warn(
-                    f"solver {self.name!r} has no option {key!r} (ignored); its options are: "
-                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
-                    UnknownOptionWarning, stacklevel=3,
-                )
+                raise unknown_option(f"solver {self.name!r}", key, self.option_defaults)
+        if self.native_options:
+            self.check_native_options(self.native_options)
+
+    @classmethod
+    def check_native_options(cls, options: dict[str, Any]) -> None:
+        """Raise :class:`ocp.MethodOptionError` for options the native solver does not know.
+
+        Only called for a ``passthrough_options`` backend; the default accepts everything
+        (a backend that can list its native solver's options overrides it, as IPOPT does).
+        """
 
     def check(self, nlp: NLP) -> None:
         """Check the declared capabilities against ``nlp`` before solving.
@@ -92,3 +109,32 @@ class Backend:
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, **self.options, **self.native_options}
+
+    def prepare(self, nlp: NLP) -> "Session":
+        """A session for re-solving NLPs of ``nlp``'s structure (optional capability).
+
+        The front end's prepared re-solves (:func:`ocp.prepare`) call
+        ``session.solve(nlp_k, progress)`` with NLPs made by
+        ``nlp.with_values(...)``: the same ``x``, ``f``, ``g``, other bounds, start point
+        and multipliers.  A backend that builds something expensive from the structure
+        (IPOPT: ``casadi.nlpsol`` with its derivative functions) overrides this to build
+        it once; the default :class:`Session` calls :meth:`solve` each time, which still
+        reuses the NLP's derivative functions and SX expansion (shared by ``with_values``).
+        """
+        return Session(self, nlp)
+
+
+class Session:
+    """The generic prepared backend: :meth:`solve` is ``backend.solve(nlp, progress)``.
+
+    Works for any backend, built in or plugin (the front end wraps one that has no
+    ``prepare``); what is reused is what the NLP itself caches per structure
+    (:attr:`ocp.nlp.NLP.functions`, :meth:`ocp.nlp.NLP.expanded`).
+    """
+
+    def __init__(self, backend: Any, nlp: NLP):
+        self.backend = backend
+        self.nlp = nlp
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        return self.backend.solve(nlp, progress=progress)
