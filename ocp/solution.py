@@ -291,23 +291,7 @@ class Solution:
 
     # -- output ---------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
-        v = self.verification or {}
-        return {
-            "problem": self.problem_name, "transcription": self.transcription, "solver": self.solver,
-            "nodes": self.stats.get("nodes"), "status": self.status, "success": self.success,
-            "objective": _num(self.objective), "final_time": _num(self.tf),
-            "terminal_error": _num(v.get("terminal_error", math.nan)),
-            "max_path_violation": _num(v.get("max_path_violation", math.nan)),
-            "propagation_error": _num(v.get("propagation_error", math.nan)),
-            "iterations": int(self.stats.get("iterations", 0)),
-            "wall_time_s": _num(self.stats.get("wall_time_s", math.nan)),
-            "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
-            "n_variables": int(self.stats.get("n_variables", 0)),
-            "n_constraints": int(self.stats.get("n_constraints", 0)),
-            # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
-            "intervals": self.stats.get("intervals"),
-            "mesh": self.stats.get("mesh"),
-        }
+        return summary_record(self)
 
     def as_guess(self, t=None, multipliers: bool = False) -> dict[str, Any]:
         """This solution as an initial guess dict (see :func:`ocp.guess.solution_guess`).
@@ -341,6 +325,28 @@ class Solution:
         return (f"Solution(problem={self.problem_name!r}, transcription={self.transcription!r}, "
                 f"solver={self.solver!r}, status={self.status!r}, objective={self.objective:.10g}, "
                 f"final_time={self.tf:.10g})")
+
+
+def summary_record(sol) -> dict[str, Any]:
+    """The summary of a solution (single- or multi-phase): the CLI's ``--json`` record."""
+    v = sol.verification or {}
+    st = sol.stats
+    return {
+        "problem": sol.problem_name, "transcription": sol.transcription, "solver": sol.solver,
+        "nodes": st.get("nodes"), "status": sol.status, "success": sol.success,
+        "objective": _num(sol.objective), "final_time": _num(sol.final_time),
+        "terminal_error": _num(v.get("terminal_error", math.nan)),
+        "max_path_violation": _num(v.get("max_path_violation", math.nan)),
+        "propagation_error": _num(v.get("propagation_error", math.nan)),
+        "iterations": int(st.get("iterations", 0)),
+        "wall_time_s": _num(st.get("wall_time_s", math.nan)),
+        "solve_time_s": _num(st.get("solve_time_s", math.nan)),
+        "n_variables": int(st.get("n_variables", 0)),
+        "n_constraints": int(st.get("n_constraints", 0)),
+        # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
+        "intervals": st.get("intervals"),
+        "mesh": st.get("mesh"),
+    }
 
 
 def _num(v):

@@ -67,8 +67,11 @@ def test_save_load_plot_round_trip(tmp_path):
     assert back.objective == sol.objective and back.phase_names == ["accelerate", "brake"]
     np.testing.assert_array_equal(back.phases["brake"].state_values, sol.phases["brake"].state_values)
     assert back.verify(refresh=True)["terminal_error"] == pytest.approx(sol.verify()["terminal_error"], abs=1e-12)
-    paths = sol.plot(tmp_path / "fig")
-    assert {p.rsplit("/", 1)[-1] for p in paths} == {"states.png", "controls.png"}
+    figs = sol.plot(tmp_path / "fig")
+    assert set(figs) == {"states", "controls"}
+    assert {p.rsplit("/", 1)[-1] for p in figs.paths} == {"states.png", "controls.png"}
+    assert figs["states"].axes[0].get_title() == "x"      # matplotlib figures, not only files
+    assert sol.plot()["controls"].axes and not sol.plot().paths
     with pytest.raises(ocp.SolutionFileError, match="multi-phase"):
         ocp.load_solution(tmp_path / "m.json", Leg("x", {}, {}))
 

@@ -138,8 +138,8 @@ def test_quadrotor_waypoints_default_method_flies_through_the_waypoints(tmp_path
     v = sol.verify()
     assert max(v["link_errors"].values()) < 1e-8
     assert abs(sol.phases["leg1"].states["vz"][-1]) > 1.0
-    paths = sol.plot(tmp_path)
-    assert any(p.endswith("trajectory_3d.png") for p in paths)
+    figs = sol.plot(tmp_path)
+    assert "trajectory_3d" in figs and any(p.endswith("trajectory_3d.png") for p in figs.paths)
 
 
 def test_quadrotor_waypoints_refuse_a_waypoint_outside_the_box():

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from ..plotting import _plt
+from ..plotting import Figures, _figure, _subplots, _units, _writer
 
 
 def _names(sol, kind: str) -> list[str]:
@@ -23,29 +21,31 @@ def _title(sol) -> str:
     return head if sol.success else f"{head} [{sol.status.upper()}: not a solution]"
 
 
-def plot_mission(sol, directory) -> list[str]:
-    """Write ``states.png``, ``controls.png`` (and ``trajectory_3d.png`` when every phase declares
-    the same ``trajectory_3d`` states) into ``directory``; return the paths.
+def plot_mission(sol, directory=None) -> Figures:
+    """The figures of a mission: ``states``, ``controls`` (and ``trajectory_3d`` when every
+    phase declares the same ``trajectory_3d`` states); with ``directory`` also written there.
 
     Each phase is drawn in its own colour on physical time, its nodes as dots,
     the phase boundaries as dashed lines; in 3-D the phase boundaries are
-    marked (waypoints).
+    marked (waypoints).  Axes show the declared units.
+
+    Returns
+    -------
+    Figures
+        name -> ``matplotlib.figure.Figure`` (``.paths``: the files written).
     """
-    plt = _plt()
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[str] = []
+    from matplotlib import colormaps
+
+    figures = Figures()
+    save = _writer(directory, figures)
+    units: dict[str, str] = {}
+    for s in sol.phases.values():
+        units.update(_units(s))
     title = _title(sol)
-    colours = plt.get_cmap("tab10")
+    colours = colormaps["tab10"]
     dense = {n: (np.linspace(s.t0, s.tf, 200), None) for n, s in sol.phases.items()}
     dense = {n: (tt, sol.phases[n].interpolate(tt)) for n, (tt, _) in dense.items()}
     bounds = sorted({float(s.t0) for s in sol.phases.values()} | {float(s.tf) for s in sol.phases.values()})
-
-    def save(fig, name):
-        p = out / name
-        fig.savefig(p, dpi=110, bbox_inches="tight")
-        plt.close(fig)
-        written.append(str(p))
 
     for kind in ("states", "controls"):
         names = _names(sol, kind)
@@ -53,7 +53,7 @@ def plot_mission(sol, directory) -> list[str]:
             continue
         cols = min(3, len(names))
         rows = int(np.ceil(len(names) / cols))
-        fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
+        fig, axes = _subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
         for i, name in enumerate(names):
             ax = axes[i // cols][i % cols]
             for k, (ph, s) in enumerate(sol.phases.items()):
@@ -70,6 +70,8 @@ def plot_mission(sol, directory) -> list[str]:
                 ax.axvline(b, color="0.6", ls="--", lw=0.8)
             ax.set_title(name)
             ax.set_xlabel("t")
+            if units.get(name):
+                ax.set_ylabel(f"[{units[name]}]")
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.legend(fontsize=7)
@@ -82,7 +84,7 @@ def plot_mission(sol, directory) -> list[str]:
     tri = {tuple(getattr(getattr(s.model, "problem", None), "trajectory_3d", None) or ()) for s in sol.phases.values()}
     tri_names = next(iter(tri)) if len(tri) == 1 else ()
     if tri_names and all(all(n in s.state_names for n in tri_names) for s in sol.phases.values()):
-        fig = plt.figure(figsize=(6.5, 5.5))
+        fig = _figure(figsize=(6.5, 5.5))
         ax = fig.add_subplot(111, projection="3d")
         for k, (ph, s) in enumerate(sol.phases.items()):
             d = dense[ph][1]["states"]
@@ -94,8 +96,9 @@ def plot_mission(sol, directory) -> list[str]:
             ax.scatter(*(s.states[n][-1:] for n in tri_names), c="k", marker="^", s=40,
                        label="phase ends" if k == 0 else None)
         ax.scatter(*(ends[-1].states[n][-1:] for n in tri_names), c="r", s=30, label="end")
-        ax.set_xlabel(tri_names[0]); ax.set_ylabel(tri_names[1]); ax.set_zlabel(tri_names[2])
+        lab = [f"{n} [{units[n]}]" if units.get(n) else n for n in tri_names]
+        ax.set_xlabel(lab[0]); ax.set_ylabel(lab[1]); ax.set_zlabel(lab[2])
         ax.legend(fontsize=7)
         ax.set_title(f"3-D trajectory (phase ends marked) - {title}", fontsize=9)
         save(fig, "trajectory_3d.png")
-    return written
+    return figures

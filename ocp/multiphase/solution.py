@@ -9,14 +9,13 @@ the phases' own a-posteriori figures.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..nlp import SUCCESS_STATUSES
-from ..solution import Solution, _num
+from ..solution import Solution, summary_record
 
 
 @dataclass
@@ -152,26 +151,12 @@ class MultiPhaseSolution:
 
     # -- output ---------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
-        v = self.verification or {}
-        return {
-            "problem": self.problem_name, "transcription": self.transcription, "solver": self.solver,
-            "nodes": self.stats.get("nodes"), "status": self.status, "success": self.success,
-            "objective": _num(self.objective), "final_time": _num(self.final_time),
-            "terminal_error": _num(v.get("terminal_error", math.nan)),
-            "max_path_violation": _num(v.get("max_path_violation", math.nan)),
-            "propagation_error": _num(v.get("propagation_error", math.nan)),
-            "iterations": int(self.stats.get("iterations", 0)),
-            "wall_time_s": _num(self.stats.get("wall_time_s", math.nan)),
-            "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
-            "n_variables": int(self.stats.get("n_variables", 0)),
-            "n_constraints": int(self.stats.get("n_constraints", 0)),
-            "phases": list(self.phases),
-            "intervals": {n: s.stats.get("intervals") for n, s in self.phases.items()},
-            "mesh": {n: s.stats.get("mesh") for n, s in self.phases.items()},
-        }
+        """The single-phase summary's keys (``nodes``, ``intervals``, ``mesh`` by phase name) and ``phases``."""
+        return {**summary_record(self), "phases": list(self.phases)}
 
-    def plot(self, directory) -> list[str]:
-        """Figures of the whole mission on physical time (states, controls, 3-D where declared)."""
+    def plot(self, directory=None):
+        """The figures of the whole mission on physical time (states, controls, 3-D where
+        declared), as :class:`ocp.plotting.Figures`; with ``directory`` also written there."""
         from .plotting import plot_mission
 
         return plot_mission(self, directory)

@@ -287,6 +287,7 @@ def solve_prepared(prepared: dict, progress: Callable | None, verify: bool, t_st
         "wall_time_s": float(wall), "n_variables": nlp.n, "n_constraints": nlp.m,
         "nodes": {n: phases[n].stats.get("nodes") for n in mm.phase_names},
         "intervals": {n: phases[n].stats.get("intervals") for n in mm.phase_names},
+        "mesh": {n: phases[n].stats.get("mesh") for n in mm.phase_names},
         "native_status": str(result.native_status),
         "max_nlp_violation": float(nlp.violation(result.x, result.g))
         if result.g is not None and len(result.g) == nlp.m else float("nan"),
