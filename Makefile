@@ -13,7 +13,7 @@ PLUGINS := examples/plugin-example examples/plugin-broken
 $(STAMP): pyproject.toml $(addsuffix /pyproject.toml,$(PLUGINS))
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,docs,barrier]'
+	$(PY) -m pip install -q -e '.[dev,docs]'
 	$(PY) -m pip install -q $(addprefix -e ,$(PLUGINS))
 	touch $(STAMP)
 

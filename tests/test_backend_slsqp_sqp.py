@@ -104,7 +104,7 @@ def test_front_end_solver_name_and_progress():
     assert its == list(range(len(rows))) and len(rows) == sol.stats["iterations"] + 1
     assert all({"step", "qp_iterations", "kkt"} <= set(r[3]) for r in rows[1:])
     assert rows[-1][2] <= 1e-8          # infeasibility of the last iterate
-    assert "qp_it" in sol.log
+    assert sol.log.splitlines()[0].split()[:4] == ["iter", "objective", "inf_pr", "kkt"]
 
 
 def test_sqp_sets_up_osqp_once(monkeypatch):
@@ -129,18 +129,23 @@ def test_sqp_sets_up_osqp_once(monkeypatch):
     monkeypatch.setattr(osqp.OSQP, "setup", counting_setup)
     monkeypatch.setattr(osqp.OSQP, "update", counting_update)
     monkeypatch.setattr(osqp.OSQP, "solve", counting_solve)
-    r = Sqp().solve(transcribed(Brachistochrone).nlp)
+    # the active-set mode from the cold guess: the first working-set rounds do not settle, so
+    # OSQP proposes the active set (flag "o"/"O" in the log)
+    r = Sqp(bounds="active-set", globalization="merit").solve(transcribed(Brachistochrone).nlp)
     assert r.status == "optimal" and r.iterations >= 3
     assert calls["setup"] == 1
-    # values are updated, never set up again; iterations whose previous active set still gives
-    # the QP's solution (exact KKT solve, flag "N" with 0 QP iterations) skip OSQP
-    assert calls["update"] >= 1 and calls["solve"] >= 1
+    # values are updated, never set up again; one OSQP solve per QP that needs it, capped
+    assert calls["solve"] >= 1 and calls["update"] == calls["solve"]
+    assert r.stats["qp_iterations"] <= 400 * calls["solve"]
+    assert " o" in r.log or " O" in r.log
 
 
-@pytest.mark.parametrize("opts", [{"hessian": "bfgs"}, {"convexify": "delta"}, {"expand": False}],
-                         ids=["bfgs", "delta-only", "mx-functions"])
+@pytest.mark.parametrize("opts", [{"bounds": "active-set", "globalization": "merit"}, {"bounds": "barrier"},
+                                  {"mu_strategy": "adaptive"}, {"expand": True}],
+                         ids=["active-set-merit", "barrier", "adaptive-mu", "sx-functions"])
 def test_sqp_options_reach_the_optimum(opts):
-    """Damped BFGS, delta*I-only convexification (linear convergence) and MX functions."""
+    """The active-set mode with the l1 merit, the interior-point phase alone, the adaptive
+    barrier parameter and SX-expanded functions."""
     tp = transcribed(Brachistochrone)
     r = Sqp(max_iter=400, **opts).solve(tp.nlp)
     ref = ipopt_result(Brachistochrone)

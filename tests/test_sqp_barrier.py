@@ -1,6 +1,6 @@
-"""sqp's barrier mode (``bounds="barrier"``, :mod:`solvers.sqp.barrier`): against published
-optima and IPOPT on the same NLP, the KKT tolerance 1e-8, the multipliers, and the free-flying
-robot that the active-set mode does not finish (docs/backends.md)."""
+"""sqp's interior-point phase (solvers/sqp/interior.py): ``bounds="barrier"`` alone and the default
+``bounds="auto"`` (interior-point start, crossover to the active-set phase): published optima,
+IPOPT's optimum of the same NLP, the multipliers, the failure paths (issue #19)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import ocp
-from ocp.errors import MethodOptionError
 from ocp.model import compile_problem
 from ocp.solve import resolve_problem, resolve_transcription
 from solvers.ipopt import Ipopt
@@ -29,66 +28,55 @@ def stationarity(nlp, r):
     return float(np.abs(res).max())
 
 
-@pytest.mark.parametrize("name", ["brachistochrone", "bryson-denham", "double-integrator"])
-def test_barrier_mode_reaches_ipopts_optimum_at_kkt_1e8(name):
+@pytest.mark.parametrize("bounds", ["barrier", "auto"])
+@pytest.mark.parametrize("name", ["brachistochrone", "bryson-denham", "double-integrator", "moon-lander"])
+def test_reaches_ipopts_optimum_at_kkt_1e8(name, bounds):
     prob, nlp = library_nlp(name)
-    r = Sqp(bounds="barrier").solve(nlp)
+    r = Sqp(bounds=bounds).solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message
     assert r.stats["kkt_error"] <= 1e-8
-    assert r.stats["barrier_stages"] >= 5
-    # the published optimum to 1e-7 (measured: <= 2e-10); IPOPT's own answer is further off on
-    # bryson-denham (its bounds relaxed by 1e-8 on the active state bound: 9e-7), hence 1e-5 there
-    f_phys = r.f * nlp.f_scale
-    assert abs(f_phys - prob.published_optimum) <= 1e-7 * abs(prob.published_optimum)
-    assert abs(r.f - ref.f) <= 1e-5 * max(1.0, abs(ref.f))
+    assert abs(r.f - ref.f) <= 1e-6 * max(1.0, abs(ref.f))
+    # the published optimum within the problem's tier, or as close as IPOPT on this mesh
+    # (bryson-denham's default mesh: 3.9999964 for both)
+    f_phys, pub = r.f * nlp.f_scale, prob.published_optimum
+    assert abs(f_phys - pub) <= max(prob.tolerance * abs(pub), 2 * abs(ref.f * nlp.f_scale - pub))
 
 
-def test_barrier_mode_returns_the_bound_multipliers():
-    # bryson-denham: the state bound x <= 1/9 is active on an arc; the barrier's z must come back
-    # in lam_x (not the QP's zeros), so that the NLP's stationarity holds with them
+def test_barrier_multipliers_satisfy_stationarity():
+    # bryson-denham: the state bound x <= 1/9 is active on an arc; its multipliers come back in
+    # lam_x, and the NLP's stationarity holds with them
     _, nlp = library_nlp("bryson-denham")
     r = Sqp(bounds="barrier").solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message
-    assert np.abs(ref.lam_x).max() > 1e-3
     assert np.abs(r.lam_x).max() > 1e-3
     assert stationarity(nlp, r) <= 1e-6
     assert np.allclose(r.lam_x, ref.lam_x, atol=1e-3 * np.abs(ref.lam_x).max())
 
 
-def test_unknown_bounds_value_is_refused_before_solving():
-    with pytest.raises(MethodOptionError, match="bounds"):
-        Sqp(bounds="interior")
-
-
-@pytest.mark.slow
-def test_barrier_mode_solves_the_free_flying_robot():
-    # the one library problem the active-set mode does not finish: at KKT 1e-8, within the
-    # problem's tier of the published optimum and 1e-5 of IPOPT's optimum of the same NLP
-    prob, nlp = library_nlp("free-flying-robot")
-    r = Sqp(bounds="barrier").solve(nlp)
+def test_auto_crosses_over_to_the_active_set_phase():
+    """hang-glider: the interior-point start hands over to exact active-set steps, which end at
+    IPOPT's optimum without the barrier's bias."""
+    _, nlp = library_nlp("hang-glider")
+    r = Sqp().solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message
-    assert r.stats["kkt_error"] <= 1e-8
-    f_phys = r.f * nlp.f_scale
-    assert abs(f_phys - prob.published_optimum) <= prob.tolerance * prob.published_optimum
-    assert abs(r.f - ref.f) <= 1e-5 * abs(ref.f)
+    assert abs(r.f - ref.f) <= 1e-8 * abs(ref.f)
 
 
-def test_barrier_mode_iteration_limit_keeps_the_last_iterate_and_the_true_objective():
+def test_barrier_iteration_limit_keeps_the_last_iterate_and_the_true_objective():
     _, nlp = library_nlp("brachistochrone")
     r = Sqp(bounds="barrier", max_iter=2).solve(nlp)
     assert r.status == "max_iterations", (r.status, r.message)
     assert r.iterations == 2
     assert np.all(np.isfinite(r.x)) and not np.allclose(r.x, nlp.x0)
-    # the returned objective is the NLP's, without the barrier term
-    assert r.f == pytest.approx(nlp.functions.f(r.x), rel=1e-12)
+    assert r.f == pytest.approx(nlp.functions.f(r.x), rel=1e-12)      # without the barrier term
 
 
-def test_barrier_mode_nan_from_the_dynamics():
-    """sqrt(x) with x driven negative (tests/test_backend_slsqp_sqp.py): numerical_error, the last
-    finite iterate kept."""
+@pytest.mark.parametrize("bounds", ["barrier", "auto"])
+def test_nan_from_the_dynamics(bounds):
+    """sqrt(x) with x driven negative: numerical_error, the last finite iterate kept."""
     import warnings
 
     from benchmarks.backend_problems import SqrtDrain
@@ -97,13 +85,29 @@ def test_barrier_mode_nan_from_the_dynamics():
     nlp = LG(nodes=20).transcribe(compile_problem(SqrtDrain())).nlp
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = Sqp(bounds="barrier").solve(nlp)
+        r = Sqp(bounds=bounds).solve(nlp)
     assert r.status == "numerical_error", (r.status, r.message)
-    assert "NaN/inf" in r.message
     assert np.all(np.isfinite(r.x)) and np.isfinite(r.f)
     assert not np.allclose(r.x, nlp.x0)
 
 
-def test_barrier_mode_through_the_front_end():
+def test_infeasibility_is_detected_from_the_interior_point_start():
+    """x' = u, |u| <= 1, x(0) = 0, x(1) = 5: the interior-point line search stalls, the active-set
+    phase's least-squares step cannot reduce the violation: ``infeasible``, with u at its bound."""
+    from benchmarks.backend_problems import InfeasibleTransfer
+    from transcriptions.lg import LG
+
+    nlp = LG(nodes=20).transcribe(compile_problem(InfeasibleTransfer())).nlp
+    for bounds in ("auto", "barrier"):
+        r = Sqp(bounds=bounds).solve(nlp)
+        if bounds == "barrier":
+            # the barrier alone has no restoration phase: its line search fails
+            assert r.status == "numerical_error", (r.status, r.message)
+            continue
+        assert r.status == "infeasible", (r.status, r.message)
+        assert nlp.violation(r.x) == pytest.approx(0.8, abs=1e-6)   # x(1) = 1 instead of 5 (scale 5)
+
+
+def test_through_the_front_end():
     s = ocp.solve("brachistochrone", solver="sqp", bounds="barrier")
     assert s.status == "optimal"

@@ -1,446 +1,245 @@
-"""Active-set iterations on the QP subproblem of the SQP method.
+"""The active-set phase of the SQP method: QP steps by working-set rounds, OSQP when they do
+not settle, the filter (or l1 merit) line search.
 
-OSQP (:mod:`solvers.sqp.osqp_qp`) is a first-order (ADMM) method and its
-solutions are accurate to its tolerances only; :func:`refine` turns an OSQP
-solution into an exact one by a primal-dual active-set iteration on the
-equality-constrained KKT system of the detected active set, which is what lets
-the SQP reach 1e-8 KKT residuals.  :func:`active_set_step` computes the step
-actually taken: the KKT point of the QP with the *exact* Hessian plus the least
-inertia-correcting ``delta I`` on an active set (positive-definiteness tests and
-quasi-definite KKT solves by QDLDL, :mod:`solvers.sqp.kkt`, no indefinite
-factorisation needed, see its docstring).  :func:`primal_active_set_step` is the
-primal active-set method for the degenerate working sets where the primal-dual
-iteration fails; :func:`initial_active_set` the start set from the multipliers.
+One iteration at ``(x, lam_g, lam_x)``:
 
-The functions keep state as attributes, read by the SQP loop after a call:
-``refine.last_active`` (the active set of the last successful refinement),
-``active_set_step.reason`` and ``primal_active_set_step.reason`` (why no step
-was found) and ``primal_active_set_step.iterations``.
+1. The QP step by working-set rounds on the fixed-pattern KKT matrix
+   (:mod:`solvers.sqp.working_set`), from the working set of the last step (a warm start: the
+   one the start multipliers mark).  Each round is one numeric MUMPS factorisation whose inertia
+   decides the regularisation ``delta I``.
+2. When the rounds do not settle, OSQP (set up once, warm-started, at most ``qp_max_iter``
+   iterations at a loose tolerance; :mod:`solvers.sqp.osqp_qp`) proposes the active set, and the
+   working-set rounds finish it; when that fails too, OSQP's own step is taken.  A
+   Levenberg-Marquardt term (``lm_init``, shrunk by ``lm_decrease`` after full steps, grown
+   after short ones) keeps the next QPs well posed.
+3. An inconsistent QP (its rows cannot all hold) is relaxed by the residual of the
+   least-squares step (:mod:`solvers.sqp.restoration`); a linearisation that cannot reduce the
+   violation ends the solve as locally ``infeasible``.
+4. The line search (:mod:`solvers.sqp.linesearch`), with a second-order correction from the
+   same factorisation.
 """
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
-import scipy.sparse as sp
 
-from . import osqp_qp as _osqp_qp
-from .kkt import (_gmres_refine, _sym_with_diagonal, is_positive_definite, ldl_inertia, pardiso_inertia,
-                  quasidefinite_solve)
-from .osqp_qp import INF, check_deadline
+from .context import Context, Point, Stop
+from .linesearch import LineSearch, l1_violation
+from .osqp_qp import OsqpStep
+from .restoration import least_squares_step, relaxed_targets
+from .working_set import QPData, Step, WorkingSet, initial_working_set
 
+_DEBUG = bool(os.environ.get("SQP_DEBUG"))
 
-def refine(P: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
-           d: np.ndarray, y: np.ndarray, max_rounds: int = 6, tol: float = 1e-9):
-    """Exact QP solution from an approximate one by an active-set iteration.
-
-    ``P`` full symmetric (n x n), rows of ``A`` with ``l == u`` are equalities.
-    Starting from the active set the OSQP dual ``y`` indicates, solve the KKT
-    system of the active rows exactly; drop rows whose multiplier has the wrong
-    sign, add violated rows, repeat.  Returns ``(d, y, ok)``.
-    """
-    mA = A.shape[0]
-    scale_y = max(1.0, np.abs(y).max(initial=0.0))
-    eq = l == u
-    upper = (y > 1e-7 * scale_y) & (u < INF)
-    lower = (y < -1e-7 * scale_y) & (l > -INF)
-    act_side = np.zeros(mA, int)           # +1 upper, -1 lower, 2 equality
-    act_side[lower] = -1
-    act_side[upper] = 1
-    act_side[eq] = 2
-    Ad = A @ d
-    # rows OSQP left violated are active too
-    act_side[(act_side == 0) & (Ad > u + 1e-6 * (1 + np.abs(u)))] = 1
-    act_side[(act_side == 0) & (Ad < l - 1e-6 * (1 + np.abs(l)))] = -1
-    Pf = sp.csc_matrix(P)
-    n = Pf.shape[0]
-    for _ in range(max_rounds):
-        act = np.flatnonzero(act_side != 0)
-        Aa = A[act]
-        b = np.where(act_side[act] == 1, u[act], l[act])
-        K = sp.bmat([[Pf, Aa.T], [Aa, None]], format="csc")
-        rhs = np.concatenate([-q, b])
-        # P is positive definite (convexified), so [P A'; A -dc I] is quasi-definite and its
-        # LDL^T without pivoting (QDLDL) is stable; iterative refinement removes dc.  (SuperLU
-        # on the singular KKT matrix of a degenerate active set made BLAS print "On entry to
-        # DTRSV parameter number 6 had an illegal value".)
-        sol = quasidefinite_solve(Pf, Aa, rhs)
-        if sol is None or not np.all(np.isfinite(sol)):
-            return d, y, False
-        dn = sol[:n]
-        ya = sol[n:]
-        yn = np.zeros(mA)
-        yn[act] = ya
-        Ad = A @ dn
-        sc = 1.0 + np.abs(np.concatenate([q, b])).max(initial=0.0)
-        viol_up = (Ad > u + tol * (1 + np.abs(u))) & (act_side == 0)
-        viol_lo = (Ad < l - tol * (1 + np.abs(l))) & (act_side == 0)
-        wrong = ((act_side == 1) & (yn < -tol * sc)) | ((act_side == -1) & (yn > tol * sc))
-        res = np.abs(K @ sol - rhs).max(initial=0.0)
-        if not (viol_up.any() or viol_lo.any() or wrong.any()):
-            if res <= 1e-8 * sc:
-                yn[(act_side == 1) & (yn < 0)] = 0.0
-                yn[(act_side == -1) & (yn > 0)] = 0.0
-                refine.last_active = act_side.copy()
-                return dn, yn, True
-            return d, y, False
-        act_side[wrong] = 0
-        act_side[viol_up] = 1
-        act_side[viol_lo] = -1
-    return d, y, False
+HEADER = (f"{'iter':>4} {'objective':>15} {'inf_pr':>9} {'kkt':>9} {'step':>9} "
+          f"{'alpha':>8} {'delta':>8} {'lm':>8} {'ws':>4} {'qp_it':>6}")
 
 
-refine.last_active = None
+def osqp_working_set(Jd: np.ndarray, d: np.ndarray, y: np.ndarray, qp: QPData, m: int,
+                     rel: float = 1e-6, tol: float = 1e-3) -> WorkingSet:
+    """The working set OSQP's solution marks: a row or bound on its side (to ``tol`` of the
+    bound's magnitude, OSQP's accuracy) with a multiplier of that sign above ``rel`` times the
+    largest."""
+    thr = rel * max(1.0, float(np.abs(y).max(initial=0.0)))
+
+    def sides(v, lo, up, yy):
+        lo0, up0 = np.where(np.isfinite(lo), lo, 0.0), np.where(np.isfinite(up), up, 0.0)
+        near_up = np.isfinite(up) & (v >= up0 - tol * (1 + np.abs(up0)))
+        near_lo = np.isfinite(lo) & (v <= lo0 + tol * (1 + np.abs(lo0)))
+        return np.where((yy > thr) & near_up, 1, np.where((yy < -thr) & near_lo, -1, 0)).astype(np.int8)
+
+    return WorkingSet(sides(Jd, qp.lo_g, qp.up_g, y[:m]), sides(d, qp.lo_x, qp.up_x, y[m:]))
 
 
-# ---------------------------------------------------------------------------------------------
-# Exact-Hessian steps on an active set: sparse LDL^T (QDLDL) with an inertia test
-# ---------------------------------------------------------------------------------------------
-class InertiaControl:
-    """IPOPT's inertia correction (Wächter & Biegler 2006, Alg. IC) for ``H + delta I``."""
+class ActiveSetPhase:
+    """The SQP iterations of the active-set phase (see the module docstring)."""
 
-    def __init__(self, delta0: float = 1e-4, delta_min: float = 1e-20, delta_max: float = 1e20):
-        self.delta0, self.delta_min, self.delta_max = delta0, delta_min, delta_max
-        self.last = 0.0
+    def __init__(self, ctx: Context, theta0: float):
+        self.ctx = ctx
+        o = ctx.o
+        self.ls = LineSearch(o["globalization"], theta0)
+        self.lm = 0.0
+        self.osqp_prev = (None, None)
+        self.nan_streak = 0
+        self.nan_iterations = 0
+        self.rounds = 0
+        self.restoring = False
 
-    def trials(self):
-        yield 0.0
-        delta = max(self.delta_min, self.last / 3.0) if self.last > 0 else self.delta0
-        grow = 8.0 if self.last > 0 else 100.0
-        while delta <= self.delta_max:
-            yield delta
-            delta *= grow
+    def qp_data(self, p: Point, lo_g=None, up_g=None) -> QPData:
+        c = self.ctx
+        return QPData(p.hv, p.jv, p.grad, c.lbg - p.g if lo_g is None else lo_g,
+                      c.ubg - p.g if up_g is None else up_g, c.lbx - p.x, c.ubx - p.x, c.eq_g, c.fixed_x)
 
+    # -- the QP step ---------------------------------------------------------------------
+    def qp_step(self, p: Point, ws: WorkingSet, allow_osqp: bool = True):
+        """``(step, flag, qp_iterations, qp)``: the working-set step; when its rounds do not
+        settle and the QP is inconsistent, the step of the QP relaxed by the least-squares step
+        (flag ``"r"``); otherwise OSQP's active set finished by the working-set rounds (``"o"``)
+        or OSQP's own step (``"O"``).  None when nothing solved the QP (only without OSQP)."""
+        ctx = self.ctx
+        o = ctx.o
+        rounds = int(o["qp_rounds"])
+        qp = self.qp_data(p)
+        flag = ""
+        if self.restoring:
+            qp = self._relaxed_qp(p, qp)
+            flag = "r"
+        step = ctx.wss.solve(qp, ws, max_rounds=rounds, deadline=ctx.deadline, shift=self.lm)
+        if step is not None and step.converged:
+            return step, flag, 0, qp
+        if not self.restoring:
+            # the rounds did not settle: an inconsistent QP (no point satisfies its rows and
+            # bounds) is relaxed by the least-squares step's residual
+            relaxed = self._relaxed_qp(p, qp)
+            if self.restoring:
+                qp, flag = relaxed, "r"
+                step = ctx.wss.solve(qp, ws, max_rounds=rounds, deadline=ctx.deadline, shift=self.lm)
+                if step is not None and step.converged:
+                    return step, flag, 0, qp
+        if not allow_osqp:
+            return None, flag, 0, qp
+        if ctx.osqp is None:
+            ev = ctx.ev
+            ctx.osqp = OsqpStep(ctx.n, ctx.m, ev.h_rows, ev.h_cols, ev.j_rows, ev.j_cols, int(o["qp_max_iter"]))
+        osqp = ctx.osqp
+        d_ws = self.osqp_prev[0] if step is None else step.d
+        y_ws = self.osqp_prev[1] if step is None else np.concatenate([step.y, step.z])
+        do, yo, status = osqp.solve(p.hv, p.jv, p.grad, qp.lo_g, qp.up_g, qp.lo_x, qp.up_x, d_ws, y_ws,
+                                    ctx.deadline, self.lm)
+        qp_it = osqp.last_iterations
+        if status != "solved":
+            if step is None:
+                raise Stop("numerical_error", "qp_failed",
+                           f"neither the working-set step nor OSQP solved the QP (OSQP: {status})")
+            return step, flag + "u", qp_it, qp
+        self.osqp_prev = (do, yo)
+        ws_o = osqp_working_set(ctx.kkt.jac_times(p.jv, do), do, yo, qp, ctx.m)
+        if _DEBUG:
+            print(f"    OSQP: {qp_it} it, delta_p={osqp.delta_p:.1e}, working set rows={int((ws_o.side_g != 0).sum())} "
+                  f"bounds={int((ws_o.side_x != 0).sum())}")
+        step2 = ctx.wss.solve(qp, ws_o, max_rounds=rounds, deadline=ctx.deadline, shift=self.lm)
+        if step2 is not None and step2.converged:
+            return step2, flag + "o", qp_it, qp
+        return Step(np.clip(do, qp.lo_x, qp.up_x), yo[:ctx.m], yo[ctx.m:], ws_o, False, 0, osqp.delta_p), flag + "O", qp_it, qp
 
-def _matrices(H: sp.spmatrix, A: sp.csc_matrix, m: int):
-    """The forms of ``H`` and ``J = A[:m]`` the working-set solves read: ``H`` as coo and csr,
-    its diagonal, ``J`` as csc rows and coo."""
-    Hc = sp.coo_matrix(H)
-    hd = np.zeros(H.shape[0])
-    on = Hc.row == Hc.col
-    np.add.at(hd, Hc.row[on], Hc.data[on])
-    Jm = A[:m] if m > 0 else None
-    return Hc, sp.csr_matrix(H), hd, Jm, (sp.coo_matrix(Jm) if m > 0 else None)
+    def _relaxed_qp(self, p: Point, qp: QPData) -> QPData:
+        """The QP with its rows relaxed by the residual of the least-squares step; sets
+        :attr:`restoring` while the residual is significant, and ends the solve as
+        ``infeasible`` when the least-squares step cannot reduce the violation."""
+        ctx = self.ctx
+        d_ls, ok = least_squares_step(ctx.kkt, qp, ctx.deadline)
+        Jd = ctx.kkt.jac_times(p.jv, d_ls)
+        v_now = l1_violation(p.g, ctx.lbg, ctx.ubg)
+        v_lin = l1_violation(p.g + Jd, ctx.lbg, ctx.ubg)
+        lo_g, up_g, r1 = relaxed_targets(Jd, qp.lo_g, qp.up_g, qp.eq_g)
+        tol = float(ctx.o["tol"])
+        if not ok or r1 <= 1e-8 * max(1.0, v_now):
+            # consistent (to rounding), or no least-squares step: the QP as it is
+            self.restoring = False
+            return qp
+        if v_now > tol and v_now - v_lin <= 1e-7 * max(1.0, v_now):
+            raise Stop("infeasible", "infeasible_stationary",
+                       f"locally infeasible: the linearised constraints cannot reduce the violation "
+                       f"({v_now:.3e}, l1; least-squares step)")
+        self.restoring = r1 > 1e-3 * v_now
+        return self.qp_data(p, lo_g, up_g)
 
-
-def _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
-                       fixed_delta, delta_floor, deadline, gmres: bool = False, inertia: str = "finsler"):
-    """The KKT point of the QP on the working set ``act_side`` (bounds in it fix their
-    variables, rows in it are equalities) with ``H + (delta + shift) I``, ``delta`` the least
-    inertia-correcting value.  Returns ``(d, y, delta)``, ``"inconsistent"`` (the working set's
-    rows cannot all hold: a degenerate set), another reason string, or ``None`` (no ``delta``
-    gives the right inertia).
-
-    ``inertia="finsler"``: the inertia test of ``H + delta I + gamma J_W'J_W`` (QDLDL, stable
-    without pivoting) and a quasi-definite solve; ``"pardiso"``: the inertia read from PARDISO's
-    pivoted LDL^T of the KKT matrix itself, which also solves it (the barrier mode of the SQP,
-    :mod:`solvers.sqp.barrier`, where the Finsler test needs ``gamma`` beyond 1e7)."""
-    ab = act_side[m:]
-    B = ab != 0
-    F = ~B
-    W = np.flatnonzero(act_side[:m] != 0)
-    nF, nW = int(F.sum()), len(W)
-    dB = np.zeros(n)
-    bb = np.where(ab == 1, u[m:], l[m:])
-    dB[B] = bb[B]
-    fidx = -np.ones(n, np.int64)
-    fidx[F] = np.arange(nF)
-    widx = -np.ones(m, np.int64)
-    widx[W] = nF + np.arange(nW)
-    # H_FF
-    keep = F[Hc.row] & F[Hc.col] & (Hc.row != Hc.col)
-    r_h, c_h, v_h = fidx[Hc.row[keep]], fidx[Hc.col[keep]], Hc.data[keep]
-    hdF = hd[F] + shift
-    if m > 0 and nW:
-        kj = (widx[Jcoo.row] >= 0) & F[Jcoo.col]
-        r_j, c_j, v_j = widx[Jcoo.row[kj]], fidx[Jcoo.col[kj]], Jcoo.data[kj]
-    else:
-        r_j = c_j = np.zeros(0, np.int64)
-        v_j = np.zeros(0)
-    rows = np.concatenate([r_h, r_j, c_j])
-    cols = np.concatenate([c_h, c_j, r_j])
-    vals = np.concatenate([v_h, v_j, v_j])
-    N = nF + nW
-    rhs = np.zeros(N)
-    rhs[:nF] = -(q + Hcsr @ dB + shift * dB)[F]
-    if nW:
-        bW = np.where(act_side[W] == 1, u[W], l[W])
-        rhs[nF:] = bW - (Jm[W] @ dB)
-    # symmetric diagonal scaling (inertia-preserving congruence)
-    K0 = _sym_with_diagonal(rows, cols, vals, np.concatenate([hdF, np.zeros(nW)]), N)
-    rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
-    S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
-    SF = S[:nF]
-    Hs = sp.csr_matrix((v_h * S[r_h] * S[c_h], (r_h, c_h)), shape=(nF, nF))
-    Js = sp.csr_matrix((v_j * S[r_j] * S[c_j], (r_j - nF, c_j)), shape=(nW, nF))
-    JTJ = (Js.T @ Js).tocsr()
-    bs = rhs * S
-    sol = None
-    if fixed_delta is not None:
-        deltas = [fixed_delta]
-    elif delta_floor > 0:
-        deltas = delta_floor * 8.0 ** np.arange(12)
-    else:
-        deltas = control.trials()
-    for delta in deltas:
-        check_deadline(deadline)
-        if inertia == "pardiso":
-            # the inertia from PARDISO's pivoted LDL^T of the KKT matrix itself
-            z = _pardiso_solve(Hs, hdF, SF, Js, delta, S, nF, nW, N, bs)
-            if z is None:
-                continue
-        else:
-            # inertia test without an indefinite factorisation: the reduced Hessian of
-            # H + delta I on {J_W d = 0} is positive definite iff H + delta I + gamma J_W'J_W is
-            # for some gamma (Finsler); that is tested by a (stable) sparse Cholesky-type LDL^T
-            Ms = None
-            for gamma in (1.0, 1e4, 1e7):
-                Mt = (Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2) + gamma * JTJ).tocsc()
-                if is_positive_definite(Mt):
-                    Ms = Mt
-                    break
-            if Ms is None:
-                continue
-            # the KKT system with M in place of H has the same d, and y = y' + gamma b_W; its
-            # matrix [M J'; J -dc I] is quasi-definite, so QDLDL factorises it stably
-            dc = 1e-10
-            Kq = sp.bmat([[Ms, Js.T], [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
-            f = ldl_inertia(Kq)
-            if f is None or f[1] != nF or f[2] != nW:
-                continue
-            fs = f[0]
-            z = fs.solve(bs)
-            ok_ref = False
-            for _r in range(10):
-                res = bs - Kq @ z
-                res[nF:] -= dc * z[nF:]
-                if np.abs(res).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
-                    ok_ref = True
-                    break
-                z = z + fs.solve(res)
-            if gmres and not ok_ref and np.abs(res).max(initial=0.0) > 1e-10 * (1 + np.abs(bs).max(initial=0.0)):
-                # ill-conditioned (a large gamma): iterative refinement stalls; GMRES preconditioned
-                # by the same factorisation converges where the plain refinement does not
-                z = _gmres_refine(Kq, dc, nF, fs, bs, z)
-            z[nF:] += gamma * bs[nF:]
-            z = z * S
-            if not np.all(np.isfinite(z)):
-                return "non-finite solution"
-        resid = np.abs(K0 @ z + np.concatenate([delta * z[:nF], np.zeros(nW)]) - rhs).max(initial=0.0)
-        sc = 1.0 + np.abs(rhs).max(initial=0.0)
-        if _osqp_qp._DEBUG:
-            print(f"       pdas nF={nF} nW={nW} nB={int(B.sum())} delta={delta:.1e} resid={resid:.1e}")
-        if resid > 1e-8 * sc:
-            active_set_step.reason = f"KKT residual {resid:.1e} (degenerate active set)"
-            sol = "inconsistent"
-            break
-        if fixed_delta is None and delta_floor == 0:
-            control.last = delta if delta > 0 else control.last
-        sol = (z, delta)
-        break
-    if sol is None:
-        return None
-    if isinstance(sol, str):
-        return sol
-    z, delta = sol
-    d = dB.copy()
-    d[F] = z[:nF]
-    y = np.zeros(m + n)
-    if nW:
-        y[W] = z[nF:]
-    # bound multipliers from stationarity (H + delta + shift) d + q + J_W' y_W + y_B = 0
-    st = Hcsr @ d + (delta + shift) * d + q
-    if m > 0:
-        st = st + Jm.T @ y[:m]
-    yb = np.zeros(n)
-    yb[B] = -st[B]
-    y[m:] = yb
-    return d, y, delta
-
-
-def _pardiso_solve(Hs, hdF, SF, Js, delta, S, nF, nW, N, bs):
-    """The scaled KKT system ``[H + delta I, J_W'; J_W, -dc I] z = bs`` by PARDISO: the unscaled
-    solution when the matrix has the inertia ``(nF, nW, 0)`` and the solution is finite, else
-    ``None``."""
-    dc = 1e-9
-    Kd = sp.bmat([[(Hs + sp.diags(hdF * SF ** 2 + delta * SF ** 2)).tocsc(), Js.T],
-                  [Js, sp.diags(-dc * np.ones(nW)) if nW else None]], format="csc")
-    C = Kd.tocoo()
-    off = C.row != C.col
-    dg = np.zeros(N)
-    np.add.at(dg, C.row[~off], C.data[~off])
-    f = pardiso_inertia(_sym_with_diagonal(C.row[off], C.col[off], C.data[off], dg, N))
-    if f is None or f[1] != nF or f[2] != nW:
-        return None
-    z = f[0].solve(bs)
-    Kx = (Kd + sp.diags(np.concatenate([np.zeros(nF), dc * np.ones(nW)]))) if nW else Kd
-    for _ in range(10):
-        r = bs - Kx @ z
-        if np.abs(r).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
-            break
-        z = z + f[0].solve(r)
-    else:
-        z = _gmres_refine(Kd, dc, nF, f[0], bs, z)
-    z = z * S
-    return z if np.all(np.isfinite(z)) else None
-
-
-def active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray,
-                    act_side: np.ndarray, m: int, control: InertiaControl, shift: float = 0.0,
-                    max_rounds: int = 12, tol: float = 1e-9, fixed_delta: float | None = None,
-                    delta_floor: float = 0.0, deadline: float | None = None, inertia: str = "finsler"):
-    """A KKT point of ``min 1/2 d'(H + (delta + shift) I)d + q'd, l <= A d <= u``, ``A = [J; I]``
-    (``m`` rows of ``J``, then the ``n`` bound rows), at which the reduced Hessian on the active
-    set is positive definite, by a primal-dual active-set iteration from ``act_side``
-    (+1 upper, -1 lower, 2 equality, 0 inactive).
-
-    Each round solves the equality-constrained KKT system of the active set: the bounds in the
-    active set fix their variables (eliminated), the active rows of ``J`` stay as constraints.
-    ``delta`` is the smallest value of the inertia control for which the KKT matrix has the
-    inertia ``(free variables, active rows, 0)`` (``delta = 0``, the exact Newton step, when the
-    reduced Hessian is positive definite); ``delta_floor > 0`` starts the search there instead
-    (a larger ``delta`` makes the QP closer to convex, which helps the active-set iteration
-    converge).  Returns ``(d, y, act_side, delta)`` or ``None``; raises
-    :class:`~solvers.sqp.osqp_qp.DeadlineReached` when ``deadline`` (a ``time.perf_counter()``
-    value) passes.
-    """
-    n = H.shape[0]
-    Hc, Hcsr, hd, Jm, Jcoo = _matrices(H, A, m)
-    act_side = act_side.copy()
-    n_changed = len(act_side)
-    prev_side = last_cand = last_new = None
-    for rnd in range(max_rounds):
-        check_deadline(deadline)
-        res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act_side, m, n, control, shift,
-                                 fixed_delta, delta_floor, deadline, inertia=inertia)
-        if res is None:
-            active_set_step.reason = "no inertia correction found"
+    # -- one iteration -------------------------------------------------------------------
+    def iteration(self, p: Point, ws: WorkingSet, allow_osqp: bool = True, require_full: bool = False):
+        """``(new point, working set, log fields)``, or None when the line search found no
+        acceptable point (or, with ``require_full``, the QP needed OSQP or the step was cut)."""
+        ctx = self.ctx
+        o = ctx.o
+        if not np.all(np.isfinite(p.hv)):
+            raise Stop("numerical_error", "nan_hessian", "the Hessian of the Lagrangian is NaN/inf at the current iterate")
+        step, flag, qp_it, qp = self.qp_step(p, ws, allow_osqp)
+        if step is None:
             return None
-        if isinstance(res, str):
-            if res != "inconsistent":
-                active_set_step.reason = res
-                return None
-            # the last changes made the active rows inconsistent (too many bounds added at a
-            # degenerate point): go back and make only the more important half of them
-            if prev_side is None or len(last_cand) <= 1:
-                return None
-            act_side = prev_side.copy()
-            last_cand = last_cand[: len(last_cand) // 2]
-            act_side[last_cand] = last_new[last_cand]
-            n_changed = len(last_cand)
-            continue
-        d, y, delta = res
-        Ad = A @ d
-        sc = 1.0 + np.abs(q).max(initial=0.0) + np.abs(y).max(initial=0.0)
-        inact = act_side == 0
-        viol_up = inact & (Ad > u + tol * (1 + np.abs(u)))
-        viol_lo = inact & (Ad < l - tol * (1 + np.abs(l)))
-        wrong = ((act_side == 1) & (y < -tol * sc)) | ((act_side == -1) & (y > tol * sc))
-        if _osqp_qp._DEBUG:
-            print(f"       pdas viol={int(viol_up.sum() + viol_lo.sum())} wrong={int(wrong.sum())}")
-        if not (viol_up.any() or viol_lo.any() or wrong.any()):
-            y[(act_side == 1) & (y < 0)] = 0.0
-            y[(act_side == -1) & (y > 0)] = 0.0
-            return d, y, act_side, delta
-        # primal-dual active-set update; after two full rounds it is damped (at most half as
-        # many changes as in the previous round, largest violations and wrong-sign multipliers
-        # first), which stops the block oscillations near degenerate (switching) points
-        cand = np.flatnonzero(wrong | viol_up | viol_lo)
-        score = np.zeros(len(l))
-        score[viol_up] = (Ad - u)[viol_up] / (1 + np.abs(u[viol_up]))
-        score[viol_lo] = (l - Ad)[viol_lo] / (1 + np.abs(l[viol_lo]))
-        score[wrong] = np.abs(y[wrong]) / sc
-        cand = cand[np.argsort(-score[cand])]
-        if rnd >= 4 and len(cand) > 1:
-            cand = cand[:max(1, min(len(cand), n_changed // 2))]
-        n_changed = len(cand)
-        new_side = act_side.copy()
-        new_side[wrong] = 0
-        new_side[viol_up] = 1
-        new_side[viol_lo] = -1
-        prev_side, last_cand, last_new = act_side.copy(), cand, new_side
-        act_side[cand] = new_side[cand]
-    active_set_step.reason = f"no active set after {max_rounds} rounds"
-    return None
+        self.rounds += step.rounds
+        kkt = ctx.kkt
+        d, y, z = step.d, step.y, step.z
+        gd = float(p.grad @ d)
+        dHd = float(d @ kkt.hess_times(p.hv, d))
+        Jd = kkt.jac_times(p.jv, d)
+        lin_theta = l1_violation(p.g + Jd, ctx.lbg, ctx.ubg)
+        y_max = float(np.abs(y).max(initial=0.0))
+        theta = ctx.theta(p.g)
+        restoration = "r" in flag
+        use_soc = o["soc"] and ctx.m > 0 and "O" not in flag and not restoration
 
+        def evaluate(xt):
+            r = ctx.fg(xt)
+            return None if r is None else (r[0], r[1], ctx.theta(r[1]))
 
-active_set_step.reason = ""
+        def soc(gt):
+            d2, _, _ = ctx.wss.resolve(gt - p.g - Jd)
+            return ctx.clip(p.x + d2)
 
-
-def primal_active_set_step(H: sp.spmatrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
-                           u: np.ndarray, act_side: np.ndarray, d0: np.ndarray, m: int,
-                           control: InertiaControl, shift: float = 0.0, max_iter: int = 400,
-                           tol: float = 1e-9, deadline: float | None = None, inertia: str = "finsler"):
-    """A KKT point of the QP of :func:`active_set_step` by a *primal* active-set method.
-
-    Starts at the feasible ``d0`` whose working set ``act_side`` is consistent (the exact
-    solution of the convexified QP, :func:`refine`).  Each iteration solves the working-set
-    KKT system (least inertia-correcting ``delta``) for ``d*``, moves from ``d`` towards it
-    as far as the inactive rows allow (ratio test) and adds the first blocking row, or, at
-    ``d*``, drops the working row whose multiplier has the most wrong sign.  A blocking row is
-    linearly independent of the working set (the step lies in the working set's null space), so
-    the working set stays consistent; that is what the primal-dual iteration of
-    :func:`active_set_step` cannot guarantee at the degenerate vertices of bang-bang problems
-    (controls entering linearly: the QP is an LP in them).  Returns ``(d, y, act_side, delta)``
-    or ``None`` (``primal_active_set_step.reason`` says why).
-    """
-    n = H.shape[0]
-    Hc, Hcsr, hd, Jm, Jcoo = _matrices(H, A, m)
-    act = act_side.copy()
-    d = d0.copy()
-    Ad = A @ d
-    fin_u, fin_l = u < INF, l > -INF
-    for it in range(max_iter):
-        check_deadline(deadline)
-        res = _working_set_solve(Hc, Hcsr, hd, Jm, Jcoo, q, l, u, act, m, n, control, shift,
-                                 None, 0.0, deadline, gmres=True, inertia=inertia)
-        if res is None or isinstance(res, str):
-            primal_active_set_step.reason = f"working set {it}: {res or 'no inertia correction'}"
+        trial = self.ls.search(p.x, d, p.f, theta, gd, dHd, lin_theta, y_max, evaluate,
+                               soc if use_soc else None, ctx.clip, reduce_theta=restoration)
+        if trial is None or (require_full and trial.alpha < 1.0):
             return None
-        d_star, y, delta = res
-        p = d_star - d
-        Ap = A @ p
-        inact = act == 0
-        scale_p = 1e-12 * (1.0 + np.abs(Ap).max(initial=0.0))
-        up = inact & fin_u & (Ap > scale_p)
-        lo = inact & fin_l & (Ap < -scale_p)
-        ratios = np.full(len(l), np.inf)
-        ratios[up] = (u[up] - Ad[up]) / Ap[up]
-        ratios[lo] = (l[lo] - Ad[lo]) / Ap[lo]
-        i = int(np.argmin(ratios)) if ratios.size else -1
-        alpha = float(ratios[i]) if i >= 0 else np.inf
-        if alpha < 1.0:
-            alpha = max(alpha, 0.0)
-            d = d + alpha * p
-            Ad = A @ d
-            act[i] = 1 if up[i] else -1
-            continue
-        d, Ad = d_star, A @ d_star
-        sc = 1.0 + np.abs(q).max(initial=0.0) + np.abs(y).max(initial=0.0)
-        wrong = np.zeros(len(l))
-        wu, wl = (act == 1) & (y < -tol * sc), (act == -1) & (y > tol * sc)
-        wrong[wu] = -y[wu]
-        wrong[wl] = y[wl]
-        if not wrong.any():
-            y[(act == 1) & (y < 0)] = 0.0
-            y[(act == -1) & (y > 0)] = 0.0
-            primal_active_set_step.iterations = it + 1
-            return d, y, act, delta
-        act[int(np.argmax(wrong))] = 0
-    primal_active_set_step.reason = f"no solution after {max_iter} iterations"
-    return None
+        lm_used = self.lm
+        if "o" in flag.lower():
+            self.lm = max(4.0 * self.lm, float(o["lm_init"]))
+        elif trial.alpha < 0.5:
+            self.lm = 4.0 * self.lm if self.lm > 0 else 0.0
+        elif trial.alpha == 1.0:
+            self.lm = self.lm * float(o["lm_decrease"]) if self.lm > 1e-8 else 0.0
+        self.nan_streak = self.nan_streak + 1 if self.ls.nan_hit else 0
+        self.nan_iterations += int(self.ls.nan_hit)
+        new = ctx.point(trial.x, y, z)
+        step_norm = float(np.abs(trial.x - p.x).max(initial=0.0))
+        fields = (step_norm, trial.alpha, kkt.delta, lm_used, step.rounds, qp_it,
+                  flag + (" soc" if trial.soc else "") + (" nan" if self.ls.nan_hit else ""))
+        return new, step.ws, fields
 
+    # -- the loop ------------------------------------------------------------------------
+    def run(self, p: Point, ws: WorkingSet | None):
+        """Iterate to ``tol`` (or a failure); returns ``(status, native, message)``."""
+        ctx = self.ctx
+        o = ctx.o
+        tol, acc_tol = float(o["tol"]), float(o["acceptable_tol"])
+        max_iter = int(o["max_iter"])
+        if ws is None:
+            ws = initial_working_set(self.qp_data(p), p.lam_g, p.lam_x)
+        err, stat, prim, comp = ctx.kkt_error(p)
+        self.last = (err, stat, prim, comp)
+        while True:
+            if err <= tol:
+                return "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
+            if ctx.it >= max_iter:
+                return "max_iterations", "max_iter", self._limit_message(err)
+            if ctx.out_of_time():
+                return "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
+            out = self.iteration(p, ws)
+            if out is None:
+                if err <= acc_tol:
+                    return ("acceptable", "line_search_stalled",
+                            f"no further progress; KKT error {err:.2e} <= acceptable_tol {acc_tol:g}")
+                if self.ls.nan_hit:
+                    return "numerical_error", "nan_in_line_search", "the line search met NaN/inf in f or g at every trial point"
+                return "numerical_error", "line_search_failed", f"the line search failed (KKT error {err:.2e})"
+            p, ws, fields = out
+            err, stat, prim, comp = ctx.kkt_error(p)
+            self.last = (err, stat, prim, comp)
+            self.report(p, err, prim, fields)
+            if self.nan_streak >= int(o["nan_limit"]):
+                return ("numerical_error", "nan_streak",
+                        f"the line search met NaN/inf of f or g in {self.nan_streak} consecutive iterations; "
+                        "the iterates are pushed out of the functions' domain")
 
-primal_active_set_step.reason = ""
-primal_active_set_step.iterations = 0
+    def report(self, p: Point, err: float, prim: float, fields) -> None:
+        step_norm, alpha, delta, lm, rounds, qp_it, flag = fields
+        self.ctx.accepted(p, f"{p.f * self.ctx.nlp.f_scale:15.8e} {prim:9.2e} {err:9.2e} {step_norm:9.2e} "
+                             f"{alpha:8.2e} {delta:8.1e} {lm:8.1e} {rounds:4d} {qp_it:6d} {flag}",
+                          prim, {"step": step_norm, "alpha": alpha, "qp_iterations": qp_it, "kkt": err, "delta": delta})
 
-
-def initial_active_set(l: np.ndarray, u: np.ndarray, y: np.ndarray | None = None, rel: float = 1e-7):
-    """Active set of ``l <= A d <= u``: equalities (``l == u``), and where ``y`` is given, the
-    rows whose multiplier is clearly nonzero (side by its sign)."""
-    act = np.zeros(len(l), int)
-    if y is not None:
-        sc = max(1.0, np.abs(y).max(initial=0.0))
-        act[(y > rel * sc) & (u < INF)] = 1
-        act[(y < -rel * sc) & (l > -INF)] = -1
-    act[l == u] = 2
-    return act
+    def _limit_message(self, err: float) -> str:
+        msg = f"iteration limit {self.ctx.o['max_iter']} reached (KKT error {err:.2e})"
+        if self.nan_iterations:
+            msg += (f"; the line search met NaN/inf of f or g in {self.nan_iterations} iterations "
+                    "(the iterates press against the functions' domain)")
+        return msg

@@ -1,60 +1,112 @@
-"""NLP evaluations for the SQP method: ``f``, ``g`` and their derivatives.
+"""NLP evaluations for the SQP method, through CasADi's buffer interface.
 
-:class:`_Evaluator` wraps the NLP's CasADi functions (expanded to SX when
-possible) and applies the gradient-based row scaling of ``g`` that the SQP loop
-sets up at the start (``sg``); :func:`_csc_values_in_order` reads the values of a
-CasADi-built sparse matrix in the order of its CasADi sparsity pattern.
+Two CasADi functions are built once per solve:
+
+* ``fg(x) -> (f, g)`` for the trial points of the line search;
+* ``all(x, lam) -> (f, g, grad f, J nonzeros, triu(H) nonzeros)`` with
+  ``H = hess(f + lam^T g)``, built by ``Function.factory`` (as ``nlpsol`` builds IPOPT's
+  derivative functions; measured: 0.04-0.1 s of set-up on the library problems, 1-3 ms per
+  evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build).
+
+Both are evaluated through ``Function.buffer()``: the inputs and outputs are numpy arrays
+bound once, an evaluation is one call and no CasADi matrix or scipy object is created.  The
+sparse outputs are the nonzeros in CasADi's order; their patterns (``j_rows, j_cols``,
+``h_rows, h_cols``, upper triangle) are fixed for the solve and are what
+:mod:`solvers.sqp.kkt` assembles from.
+
+The gradient-based row scaling (``sg``, set once by the SQP loop) is applied here: the
+scaled rows are ``sg * g``, their Jacobian ``sg * J`` and, for multipliers ``lam`` of the
+scaled rows, ``hess(f + lam^T (sg g)) = hess(f + (sg lam)^T g)``.
 """
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from ocp.nlp import NLP
 
 
-class _Evaluator:
-    """f, g and derivatives of the NLP (expanded SX functions when possible)."""
+class _Buffered:
+    """A CasADi function with numpy arrays bound to its inputs and outputs."""
 
-    def __init__(self, nlp: NLP, expand: bool):
+    def __init__(self, fun: ca.Function):
+        self.fun = fun
+        self.args = [np.zeros(fun.sparsity_in(i).nnz()) for i in range(fun.n_in())]
+        self.res = [np.zeros(fun.sparsity_out(i).nnz()) for i in range(fun.n_out())]
+        self._buf, self._call = fun.buffer()
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args):
+        for a, v in zip(self.args, args):
+            a[:] = v
+        with np.errstate(all="ignore"):
+            self._call()
+        return self.res
+
+
+def _pattern(sp: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    rows = np.asarray(sp.row(), np.int64)
+    cols = np.repeat(np.arange(sp.size2(), dtype=np.int64), np.diff(np.asarray(sp.colind(), np.int64)))
+    return rows, cols
+
+
+class Evaluator:
+    """f, g and derivatives of the NLP (see the module docstring).
+
+    Parameters
+    ----------
+    nlp : NLP
+    expand : bool
+        Build the functions on the NLP expanded to SX (slower set-up, faster evaluation).
+    """
+
+    def __init__(self, nlp: NLP, expand: bool = False):
         work = nlp
         if expand:
             try:
                 work = nlp.expanded()
-            except Exception:  # noqa: BLE001
+            except Exception:  # noqa: BLE001 - a graph that cannot be expanded stays MX
                 work = nlp
-        self.fun = work.functions
-        js, hs = self.fun.jac_sparsity, self.fun.hess_sparsity
-        self.j_rows = np.asarray(js.row(), np.int64)
-        self.j_cols = np.repeat(np.arange(js.size2()), np.diff(np.asarray(js.colind(), np.int64)))
-        self.h_rows = np.asarray(hs.row(), np.int64)
-        self.h_cols = np.repeat(np.arange(hs.size2()), np.diff(np.asarray(hs.colind(), np.int64)))
-        self.sg: np.ndarray | None = None      # row scaling of g (None: none)
+        x = work.x
+        S = ca.MX if isinstance(x, ca.MX) else ca.SX
+        lam = S.sym("lam_g", nlp.m)
+        oracle = ca.Function("nlp", [x, lam], [work.f, work.g, work.f + ca.dot(lam, work.g)],
+                             ["x", "lam_g"], ["f", "g", "L"])
+        full = oracle.factory("sqp_all", ["x", "lam_g"], ["f", "g", "grad:f:x", "jac:g:x", "triu:hess:L:x:x"])
+        self.n, self.m = nlp.n, nlp.m
+        self._fg = _Buffered(ca.Function("sqp_fg", [x], [work.f, work.g]))
+        self._all = _Buffered(full)
+        self.j_rows, self.j_cols = _pattern(full.sparsity_out(3))
+        self.h_rows, self.h_cols = _pattern(full.sparsity_out(4))
+        self.sg: np.ndarray | None = None       # row scaling of g (None: none)
+        self.evaluations = {"fg": 0, "all": 0}
 
-    def fg_raw(self, x):
-        with np.errstate(all="ignore"):
-            return self.fun.f(x), self.fun.g(x)
+    def set_row_scaling(self, sg: np.ndarray | None) -> None:
+        self.sg = None if sg is None else np.asarray(sg, float)
+        self._sg_j = None if sg is None else self.sg[self.j_rows]
 
-    def fg(self, x):
+    def fg_raw(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """f and g of the NLP (unscaled rows)."""
+        f, g = self._fg(x)
+        self.evaluations["fg"] += 1
+        return float(f[0]), g.copy()
+
+    def fg(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         f, g = self.fg_raw(x)
         return (f, g) if self.sg is None else (f, g * self.sg)
 
-    def derivatives(self, x):
-        grad, J = self.fun.grad_f(x), self.fun.jac_g(x)
+    def all(self, x: np.ndarray, lam: np.ndarray):
+        """``(f, g, grad, jv, hv)`` at ``x`` with multipliers ``lam`` of the (scaled) rows;
+        ``jv``, ``hv`` are the nonzeros of ``J`` and of the upper triangle of ``H``."""
+        lam_nlp = lam if self.sg is None else lam * self.sg
+        f, g, grad, jv, hv = self._all(x, lam_nlp)
+        self.evaluations["all"] += 1
+        g, jv = g.copy(), jv.copy()
         if self.sg is not None:
-            J = J.copy()
-            J.data = J.data * self.sg[J.indices]      # csc: indices are row numbers; pattern kept
-        return grad, J
-
-    def hessian(self, x, lam):
-        # hess(f + lam' (sg * g)) = hess(f + (sg * lam)' g)
-        return self.fun.hess_lag(x, lam if self.sg is None else lam * self.sg, 1.0)
-
-
-def _csc_values_in_order(M: sp.csc_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Values of ``M`` (a CasADi-built csc whose structure is the CasADi sparsity) in nonzero order."""
-    if M.nnz == len(rows):
-        return np.asarray(M.data, float)
-    C = M.tocsr().tocsc()
-    return np.asarray(C[rows, cols]).reshape(-1)
+            g *= self.sg
+            jv *= self._sg_j
+        return float(f[0]), g, grad.copy(), jv, hv.copy()

@@ -1,154 +1,212 @@
-"""Sparse symmetric KKT linear algebra of the SQP method (QDLDL, no pivoting).
+"""The working-set KKT matrix of the SQP method on a pattern fixed once per solve.
 
-SciPy has no sparse symmetric indefinite (pivoting) LDL^T, and QDLDL (installed
-with OSQP) does not pivot.  Everything here is built so that QDLDL is stable:
+For a working set ``W`` (rows held at a side, variables fixed at a bound) the QP step solves
 
-* :func:`is_positive_definite`: a positive-definiteness test (an LDL^T without
-  pivoting of a symmetric matrix succeeds with a positive ``D`` exactly when it
-  is positive definite); :func:`ldl_inertia` returns the factorisation and the
-  inertia read from the signs of ``D``.
-* :func:`quasidefinite_solve`: ``[P A'; A 0] z = rhs`` for positive definite
-  ``P`` through the quasi-definite ``[P A'; A -dc I]`` and iterative refinement.
-* :func:`_gmres_refine`: GMRES preconditioned by such a factorisation, where
-  plain iterative refinement stalls (ill-conditioned systems).
+    [ H_FF + delta I    J_WF^T     ] [d_F]   [ -grad_F - H_FX d_X ]
+    [ J_WF              -delta_c I ] [y_W] = [ b_W - J_WX d_X     ]
+
+with ``F`` the free and ``X`` the fixed variables.  The matrix is stored as one
+``(n + m) x (n + m)`` upper triangle whose pattern holds *every* row and variable:
+
+* a fixed variable keeps its row and column with zero values and a 1 on the diagonal
+  (``d_j`` equals its bound step);
+* a row outside ``W`` keeps its row with zero values and ``-1`` on the diagonal (its
+  multiplier is 0).
+
+So a change of the working set changes values only, the analysis (ordering, symbolic
+factorisation) of :class:`solvers.sqp.mumps.Mumps` is done once, and every iteration is a
+numeric factorisation.  The matrix of a working set with a reduced Hessian that is positive
+definite and independent active rows has exactly ``m`` negative eigenvalues; that is the
+inertia :meth:`KKT.factor` asks for, with IPOPT's rule for ``delta`` (first 0, then
+``delta_last / 3`` or 1e-4, times 8 or, the first time, 100, until the inertia is right) and
+``delta_c = 1e-8`` when MUMPS finds the matrix singular (dependent active rows).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import scipy.sparse as sp
+
+from .mumps import Mumps
 
 
-def quasidefinite_solve(P: sp.spmatrix, Aa: sp.spmatrix, rhs: np.ndarray, dc: float = 1e-10,
-                        refine_steps: int = 5):
-    """Solve ``[P A'; A 0] z = rhs`` for positive definite ``P`` through the quasi-definite
-    ``[P A'; A -dc I]`` (symmetrically scaled, QDLDL) and iterative refinement; ``None`` when the
-    factorisation fails (``P`` not positive definite)."""
-    n, k = P.shape[0], Aa.shape[0]
-    K0 = sp.bmat([[sp.csc_matrix(P), Aa.T], [Aa, sp.csc_matrix((k, k))]], format="csc")
-    rmax = np.sqrt(abs(K0).max(axis=1).toarray().ravel())
-    S = np.where(rmax > 1e-150, 1.0 / np.maximum(rmax, 1e-150), 1.0)
-    Ks = (sp.diags(S) @ K0 @ sp.diags(S)).tocsc()
-    Kq = (Ks + sp.diags(np.concatenate([np.zeros(n), -dc * np.ones(k)]))).tocsc()
-    C = Kq.tocoo()
-    dg = np.zeros(n + k)
-    on = C.row == C.col
-    np.add.at(dg, C.row[on], C.data[on])
-    if np.any(dg[:n] <= 0):
-        return None
-    f = ldl_inertia(_sym_with_diagonal(C.row[~on], C.col[~on], C.data[~on], dg, n + k))
-    if f is None or f[1] != n or f[2] != k:
-        return None
-    bs = rhs * S
-    z = f[0].solve(bs)
-    for _ in range(refine_steps):
-        r = bs - Ks @ z
-        if np.abs(r).max(initial=0.0) <= 1e-15 * (1 + np.abs(bs).max(initial=0.0)):
-            break
-        z = z + f[0].solve(r)
-    return z * S
+def _positions(keys_sorted: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    return np.searchsorted(keys_sorted, keys)
 
 
-def _sym_with_diagonal(rows, cols, vals, diag, N):
-    """Full symmetric csc matrix from lower/upper triplets plus an explicit diagonal (QDLDL needs
-    every diagonal entry in the pattern, also where its value is zero)."""
-    r = np.concatenate([rows, np.arange(N)])
-    c = np.concatenate([cols, np.arange(N)])
-    v = np.concatenate([vals, diag])
-    M = sp.csc_matrix((v, (r, c)), shape=(N, N))     # duplicates summed, zeros kept
-    return M
+@dataclass
+class InertiaState:
+    """IPOPT's memory of the last inertia correction (``delta_w^last``)."""
+
+    last: float = 0.0
+    delta_min: float = 1e-20
+    delta_max: float = 1e40
+    delta_0: float = 1e-4
+    grow: float = 8.0
+    grow_first: float = 100.0
+    shrink: float = 1.0 / 3.0
 
 
-def ldl_inertia(M: sp.csc_matrix):
-    """``(solver, n_pos, n_neg)`` of a sparse LDL^T (QDLDL, AMD ordering, no pivoting) of the
-    symmetric ``M`` (full storage, every diagonal entry present), or ``None`` when the
-    factorisation meets a zero pivot.  By Sylvester's law the signs of ``D`` are the inertia."""
-    import qdldl
+class KKT:
+    """The fixed-pattern KKT matrix (see the module docstring) and its factorisation.
 
-    try:
-        s = qdldl.Solver(M)
-        dvec = s.factors()[1]
-    except (RuntimeError, ValueError):
-        return None
-    if not np.all(np.isfinite(dvec)):
-        return None
-    return s, int(np.sum(dvec > 0)), int(np.sum(dvec < 0))
+    Parameters
+    ----------
+    n, m : int
+        Numbers of variables and rows.
+    h_rows, h_cols : numpy.ndarray
+        Pattern of the upper triangle of the Hessian (``h_rows <= h_cols``).
+    j_rows, j_cols : numpy.ndarray
+        Pattern of the Jacobian.
+    """
 
+    def __init__(self, n: int, m: int, h_rows, h_cols, j_rows, j_cols):
+        self.n, self.m = n, m
+        N = n + m
+        self.h_rows, self.h_cols = np.asarray(h_rows, np.int64), np.asarray(h_cols, np.int64)
+        self.j_rows, self.j_cols = np.asarray(j_rows, np.int64), np.asarray(j_cols, np.int64)
+        ar_n, ar_m = np.arange(n, dtype=np.int64), np.arange(m, dtype=np.int64)
+        r = np.concatenate([self.h_rows, ar_n, self.j_cols, n + ar_m])
+        c = np.concatenate([self.h_cols, ar_n, n + self.j_rows, n + ar_m])
+        keys = c * N + r
+        uniq = np.unique(keys)
+        self.rows, self.cols = uniq % N, uniq // N
+        self.nnz = len(uniq)
+        self.h_pos = _positions(uniq, self.h_cols * N + self.h_rows)
+        self.x_diag = _positions(uniq, ar_n * N + ar_n)
+        self.j_pos = _positions(uniq, (n + self.j_rows) * N + self.j_cols)
+        self.c_diag = _positions(uniq, (n + ar_m) * N + (n + ar_m))
+        self.off = self.rows != self.cols
+        self.h_off = self.h_rows != self.h_cols
+        self.values = np.zeros(self.nnz)
+        self.solver = Mumps(self.rows, self.cols, N)
+        self.inertia = InertiaState()
+        self.delta = 0.0            # delta of the current factorisation
+        self.delta_c = 0.0
+        self.shift = 0.0
+        self.residual = 0.0
+        self.factorizations = 0
+        self._free = None
 
-def is_positive_definite(M: sp.spmatrix) -> bool:
-    """Sparse test: LDL^T without pivoting of a symmetric matrix succeeds with a positive ``D``
-    exactly when it is positive definite (for such a matrix the factorisation is stable)."""
-    C = sp.coo_matrix(M)
-    n = C.shape[0]
-    dg = np.zeros(n)
-    off = C.row != C.col
-    np.add.at(dg, C.row[~off], C.data[~off])
-    if np.any(dg <= 0):
-        return False
-    f = ldl_inertia(_sym_with_diagonal(C.row[off], C.col[off], C.data[off], dg, n))
-    return f is not None and f[2] == 0 and f[1] == n
+    # -- products with the pieces (no matrix objects) --------------------------------------
+    def hess_times(self, hv: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``H v`` for the upper-triangle values ``hv`` (the full symmetric H)."""
+        r, c = self.h_rows, self.h_cols
+        out = np.bincount(r, hv * v[c], minlength=self.n)
+        o = self.h_off
+        out += np.bincount(c[o], hv[o] * v[r[o]], minlength=self.n)
+        return out
 
+    def jac_times(self, jv: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``J v``."""
+        return np.bincount(self.j_rows, jv * v[self.j_cols], minlength=self.m)
 
-def _gmres_refine(Kq, dc, nF, fs, bs, z):
-    """Solve ``(Kq + dc I_2) z = bs`` (``I_2``: the multiplier block) by GMRES preconditioned
-    with the factorisation ``fs`` of ``Kq``, from ``z``."""
-    from scipy.sparse.linalg import LinearOperator, gmres
+    def jac_t_times(self, jv: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``J^T y``."""
+        return np.bincount(self.j_cols, jv * y[self.j_rows], minlength=self.n)
 
-    N = Kq.shape[0]
-    dvec = np.zeros(N)
-    dvec[nF:] = dc
-    K = Kq + sp.diags(dvec)
-    Minv = LinearOperator((N, N), matvec=lambda v: fs.solve(np.asarray(v, float)))
-    try:
-        zz, _info = gmres(K, bs, x0=z, M=Minv, rtol=1e-15, atol=0.0, restart=40, maxiter=3)
-    except TypeError:      # SciPy < 1.12: "tol"
-        zz, _info = gmres(K, bs, x0=z, M=Minv, tol=1e-15, atol=0.0, restart=40, maxiter=3)
-    r_old = np.abs(bs - K @ z).max(initial=0.0)
-    r_new = np.abs(bs - K @ zz).max(initial=0.0) if np.all(np.isfinite(zz)) else np.inf
-    return zz if r_new < r_old else z
+    def times(self, z: np.ndarray) -> np.ndarray:
+        """The current KKT matrix (``values``) times ``z``."""
+        v, r, c, o = self.values, self.rows, self.cols, self.off
+        N = self.n + self.m
+        out = np.bincount(r, v * z[c], minlength=N)
+        out += np.bincount(c[o], v[o] * z[r[o]], minlength=N)
+        return out
 
+    # -- assembly ------------------------------------------------------------------------
+    def assemble(self, hv: np.ndarray, jv: np.ndarray, free_x: np.ndarray, work_g: np.ndarray,
+                 x_add, delta_c: float, row_diag=None) -> None:
+        """Values of the working-set matrix: ``free_x`` marks the free variables, ``work_g`` the
+        rows in the working set (equality rows included); ``x_add`` (scalar or per variable) is
+        added to the free variables' diagonal, ``-(row_diag + delta_c)`` is the diagonal of the
+        working rows (``row_diag``: e.g. the inverse slack weights of an interior-point step)."""
+        K = self.values
+        K[:] = 0.0
+        K[self.h_pos] = np.where(free_x[self.h_rows] & free_x[self.h_cols], hv, 0.0)
+        K[self.x_diag] = np.where(free_x, K[self.x_diag] + x_add, 1.0)
+        K[self.j_pos] = np.where(work_g[self.j_rows] & free_x[self.j_cols], jv, 0.0)
+        rd = delta_c if row_diag is None else row_diag + delta_c
+        K[self.c_diag] = np.where(work_g, -rd, -1.0)
+        self._work = work_g
 
+    def factor(self, hv, jv, free_x, work_g, deadline=None, delta_start: float = 0.0, shift=0.0,
+               row_diag=None, inertia: InertiaState | None = None) -> str:
+        """Factorise the working-set matrix with the least inertia-correcting ``delta`` (IPOPT's
+        rule, see the module docstring), starting at ``delta_start``.
 
-_PARDISO = None
+        Returns ``"ok"``; ``"dependent"`` when there are more working rows than free variables
+        (the working set is degenerate; nothing is factorised); ``"inertia"`` when no ``delta``
+        up to 1e40 gives the inertia.  ``shift`` (scalar or per variable: a Levenberg-Marquardt
+        term, the barrier's Sigma) is added to the Hessian's diagonal on top of ``delta``;
+        ``row_diag`` see :meth:`assemble`; ``inertia`` the memory of the last correction (each
+        phase keeps its own; default :attr:`inertia`).  As IPOPT: more than ``m`` negative eigenvalues mean the reduced
+        Hessian is not positive definite (``delta`` grows); fewer, or a singular matrix, mean
+        dependent working rows (``delta_c = 1e-8``, once)."""
+        from .deadline import check_deadline
 
+        st = self.inertia if inertia is None else inertia
+        delta, delta_c = float(delta_start), 0.0
+        n_work = int(np.count_nonzero(work_g))
+        if row_diag is None and n_work > int(np.count_nonzero(free_x)):
+            return "dependent"       # (rows with a diagonal of their own are never dependent)
+        if delta == 0.0 and np.all(np.asarray(shift) == 0.0) and self._flat_columns(hv, free_x) > n_work:
+            # more free variables without curvature than working rows: singular at delta = 0
+            # (an LP-like QP; factorising it costs 10-100x a regular matrix), so skip it
+            delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
+        first = delta == 0.0
+        while True:
+            check_deadline(deadline)
+            self.assemble(hv, jv, free_x, work_g, delta + shift, delta_c, row_diag)
+            ok = self.solver.factor(self.values)
+            self.factorizations += 1
+            neg = self.solver.negative
+            if ok and neg == self.m and not self.solver.singular:
+                break
+            if (self.solver.singular or (ok and neg < self.m)) and delta_c == 0.0:
+                delta_c = 1e-8          # dependent working rows: regularise them, same delta
+                continue
+            # wrong inertia, or still singular (zero curvature in the reduced Hessian): delta
+            if first:
+                delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
+                first = False
+            else:
+                delta *= st.grow_first if st.last == 0.0 else st.grow
+            if delta > st.delta_max:
+                return "inertia"
+        self.delta, self.delta_c, self.shift = delta, delta_c, shift
+        if delta > 0:
+            st.last = delta
+        return "ok"
 
-class _PardisoFactor:
-    """A PARDISO (MKL, Bunch-Kaufman pivoting) factorisation of a symmetric indefinite matrix."""
+    def _flat_columns(self, hv: np.ndarray, free_x: np.ndarray) -> int:
+        """Number of free variables whose Hessian row is zero."""
+        curved = np.zeros(self.n, bool)
+        nz = hv != 0.0
+        curved[self.h_rows[nz]] = True
+        curved[self.h_cols[nz]] = True
+        return int(np.count_nonzero(free_x & ~curved))
 
-    def __init__(self, M: sp.csc_matrix):
-        import pypardiso
-
-        self.A = sp.triu(sp.csr_matrix(M), format="csr")
-        self.A.sort_indices()
-        global _PARDISO
-        if _PARDISO is None:
-            _PARDISO = pypardiso.PyPardisoSolver(mtype=-2)
-            _PARDISO.set_statistical_info_off()
-            import warnings as _w
-            with _w.catch_warnings():
-                _w.simplefilter("ignore")
-                _PARDISO.set_iparm(11, 1)     # symmetric weighted matching + scaling (KKT matrices)
-                _PARDISO.set_iparm(13, 1)
-                _PARDISO.set_iparm(8, 5)      # iterative refinement steps
-            try:                              # one thread: small systems on a shared machine
-                _PARDISO.libmkl.MKL_Set_Num_Threads(1)
-            except Exception:  # noqa: BLE001
-                pass
-        self.ps = _PARDISO
-        self.ps.remove_stored_factorization() if hasattr(self.ps, "remove_stored_factorization") else None
-        self.ps.factorize(self.A)
-        ip = self.ps.get_iparms()
-        self.n_pos, self.n_neg = int(ip[22]), int(ip[23])
-        self.n_perturbed = int(ip[14])
-
-    def solve(self, b):
-        return np.asarray(self.ps.solve(self.A, np.asarray(b, float)), float).reshape(-1)
-
-
-def pardiso_inertia(M: sp.csc_matrix):
-    """``(solver, n_pos, n_neg)`` by PARDISO with pivoting, or ``None``."""
-    try:
-        f = _PardisoFactor(M)
-    except Exception:  # noqa: BLE001
-        return None
-    return f, f.n_pos, f.n_neg
+    def solve(self, rhs: np.ndarray, refine: int = 3) -> np.ndarray:
+        """Solve with the current factorisation, with iterative refinement against the matrix
+        without ``delta_c`` (which removes the regularisation of the working rows when they are
+        consistent; a refinement step that does not reduce the residual is not taken)."""
+        z = self.solver.solve(rhs)
+        if refine <= 0:
+            return z
+        scale = 1.0 + float(np.abs(rhs).max(initial=0.0))
+        work = self._work
+        best = None
+        for _ in range(refine + 1):
+            r = rhs - self.times(z)
+            if self.delta_c:
+                r[self.n:] -= self.delta_c * z[self.n:] * work
+            res = float(np.abs(r).max(initial=0.0))
+            if best is not None and res >= best[0]:
+                break
+            best = (res, z)
+            if res <= 1e-14 * scale:
+                break
+            z = z + self.solver.solve(r)
+        self.residual = best[0] / scale
+        return best[1]

@@ -1,167 +1,135 @@
-"""The QP subproblem of the SQP method: OSQP with a fixed sparsity pattern.
+"""OSQP as the capped QP step of the SQP method: the active set when the working-set rounds
+do not settle.
 
-The QP at an iterate ``x`` is
+The QP ``min 1/2 d^T P d + grad^T d  s.t.  l <= [J; I] d <= u`` is set up **once** per solve
+on fixed patterns (``P``: the Hessian's upper triangle and the diagonal; ``A``: the Jacobian and
+the identity rows of the bounds); each call updates the values in place (index maps computed at
+set-up, no scipy matrix per call), warm-starts from the previous QP's primal and dual, and runs
+at most ``max_iter`` ADMM iterations at a loose tolerance without polishing.  Its solution is
+used for its **active set** (multiplier signs), which the exact working-set rounds
+(:mod:`solvers.sqp.working_set`) then finish; there is no tolerance-tightening loop.
 
-    min 1/2 d^T P d + q^T d   s.t.   l <= A d <= u,    A = [J; I]
-
-with ``P`` the (regularised) Hessian of the Lagrangian, ``J`` the constraint
-Jacobian, and the identity rows carrying the variable bounds.  The sparsity
-patterns of ``P`` (upper triangle) and ``A`` are fixed once, at set-up, as the
-union of everything a later iteration may put there (the Hessian, the
-regularisation ``J^T W J`` and ``delta I``); every iteration only updates the
-values (``OSQP.update(Px=..., Ax=..., q=..., l=..., u=...)``) and warm-starts
-from the previous primal/dual solution.
-
-OSQP is a first-order (ADMM) method and its solutions are accurate to its
-tolerances only; the exact refinement and the exact-Hessian step are in
-:mod:`solvers.sqp.active_set`.
-
-Also defined here, for all modules of the package: ``INF`` (the bound OSQP
-treats as infinite), the wall-time check (:class:`DeadlineReached`,
-:func:`check_deadline`) and the debug flag ``_DEBUG`` (environment variable
-``SQP_DEBUG``; the other modules read it as ``osqp_qp._DEBUG``).
+OSQP needs a convex ``P``: ``P = H + delta_p I`` with the least ``delta_p`` (IPOPT's search,
+memory of the last value) for which MUMPS finds ``H + delta_p I`` positive definite.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
+from .deadline import DeadlineReached
+from .kkt import InertiaState
+from .mumps import Mumps
+
 INF = 1e30
-# SQP_DEBUG=1 in the environment prints the active-set rounds and the line-search model
-_DEBUG = bool(__import__('os').environ.get('SQP_DEBUG'))
 
 
-class DeadlineReached(Exception):
-    """The solver's wall-time limit passed inside an inner loop (QP solve, active-set rounds,
-    line search); the SQP loop catches it and returns the last accepted iterate."""
+class OsqpStep:
+    """The OSQP subproblem with fixed patterns (see the module docstring)."""
 
-
-def check_deadline(deadline: float | None) -> None:
-    if deadline is not None and time.perf_counter() > deadline:
-        raise DeadlineReached
-
-
-def _keys(rows: np.ndarray, cols: np.ndarray, nrows: int) -> np.ndarray:
-    return cols.astype(np.int64) * nrows + rows.astype(np.int64)
-
-
-class Pattern:
-    """A fixed CSC pattern; values given as (rows, cols, vals) are scattered into it."""
-
-    def __init__(self, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
-        self.shape = shape
-        keys = np.unique(_keys(np.asarray(rows), np.asarray(cols), shape[0]))
-        self.keys = keys
-        r = (keys % shape[0]).astype(np.int64)
-        c = (keys // shape[0]).astype(np.int64)
-        self.rows, self.cols = r, c
-        self.matrix = sp.csc_matrix((np.zeros(len(keys)), (r, c)), shape=shape)
-        self.matrix.sort_indices()
-        # csc ordering = ordering by (col, row) = ordering of keys
-        self.nnz = len(keys)
-
-    def positions(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        k = _keys(rows, cols, self.shape[0])
-        pos = np.searchsorted(self.keys, k)
-        if np.any(pos >= self.nnz) or np.any(self.keys[np.minimum(pos, self.nnz - 1)] != k):
-            raise ValueError("entry outside the fixed QP sparsity pattern")
-        return pos
-
-    def scatter(self, pos: np.ndarray, vals: np.ndarray) -> np.ndarray:
-        return np.bincount(pos, weights=vals, minlength=self.nnz)
-
-
-@dataclass
-class QPSolution:
-    d: np.ndarray
-    y: np.ndarray
-    status: str          # "solved", "inaccurate", "infeasible", "unbounded", "failed", "nonconvex"
-    iterations: int
-    refined: bool = False
-    osqp_status: str = ""
-
-
-class OsqpSubproblem:
-    """An OSQP instance whose pattern is set up once (see the module docstring)."""
-
-    def __init__(self, P_pattern: Pattern, A_pattern: Pattern, settings: dict):
+    def __init__(self, n: int, m: int, h_rows, h_cols, j_rows, j_cols, max_iter: int = 400, eps: float = 1e-3):
         import osqp
 
-        self.P_pattern, self.A_pattern = P_pattern, A_pattern
-        self.n = P_pattern.shape[0]
-        self.mA = A_pattern.shape[0]
-        self.settings = dict(settings)
+        self.n, self.m = n, m
+        ar = np.arange(n, dtype=np.int64)
+        # P: upper triangle of H and the diagonal, csc order = sorted (col, row)
+        pk = np.unique(np.concatenate([np.asarray(h_cols) * n + np.asarray(h_rows), ar * n + ar]))
+        self.p_rows, self.p_cols = pk % n, pk // n
+        self.h_pos = np.searchsorted(pk, np.asarray(h_cols) * n + np.asarray(h_rows))
+        self.p_diag = np.searchsorted(pk, ar * n + ar)
+        M = m + n
+        ak = np.unique(np.concatenate([np.asarray(j_cols) * M + np.asarray(j_rows), ar * M + m + ar]))
+        self.a_rows, self.a_cols = ak % M, ak // M
+        self.j_pos = np.searchsorted(ak, np.asarray(j_cols) * M + np.asarray(j_rows))
+        self.i_pos = np.searchsorted(ak, ar * M + m + ar)
+        # OSQP reads the patterns at set-up (explicit zeros kept); the values come with each call
+        P0 = sp.csc_matrix(((self.p_rows == self.p_cols).astype(float), self.p_rows, _indptr(self.p_cols, n)), shape=(n, n))
+        A0 = sp.csc_matrix((np.ones(len(ak)), self.a_rows, _indptr(self.a_cols, n)), shape=(M, n))
         self.solver = osqp.OSQP()
-        P0 = P_pattern.matrix.copy()
-        # OSQP reads the (fixed) patterns at set-up: P with zeros, A with ones; every solve
-        # updates the values only
-        P0.data = np.zeros(P_pattern.nnz)
-        A0 = A_pattern.matrix.copy()
-        A0.data = np.ones(A_pattern.nnz)
-        self.solver.setup(P=_with_explicit(P0), q=np.zeros(self.n), A=_with_explicit(A0),
-                          l=-INF * np.ones(self.mA), u=INF * np.ones(self.mA), **self.settings)
-        self.eps = (self.settings.get("eps_abs", 1e-3), self.settings.get("eps_rel", 1e-3))
-        self.deadline: float | None = None    # perf_counter() time; OSQP's time_limit from it
+        self.solver.setup(P=P0, q=np.zeros(n), A=A0, l=-INF * np.ones(M), u=INF * np.ones(M), verbose=False,
+                          polishing=False, warm_starting=True, max_iter=int(max_iter), eps_abs=eps, eps_rel=eps,
+                          adaptive_rho=True, eps_prim_inf=1e-6, eps_dual_inf=1e-6, check_termination=25)
+        self._pd = Mumps(self.p_rows, self.p_cols, n)
+        self._pdx = np.zeros(len(pk))
+        self.inertia = InertiaState()
+        self.delta_p = 0.0
+        self.iterations = 0
+        self.calls = 0
+        self.factorizations = 0
 
-    def set_tolerance(self, eps: float) -> None:
-        if (eps, eps) != self.eps:
-            self.solver.update_settings(eps_abs=eps, eps_rel=eps)
-            self.eps = (eps, eps)
+    def convexify(self, hv: np.ndarray, deadline=None, shift: float = 0.0) -> np.ndarray:
+        """Values of ``P = H + delta_p I`` with the least ``delta_p`` that makes it positive
+        definite (IPOPT's rule for the inertia correction)."""
+        from .deadline import check_deadline
 
-    def update(self, Px=None, Ax=None, q=None, l=None, u=None) -> None:
-        kw = {}
-        if Px is not None:
-            kw["Px"] = np.asarray(Px, float)
-        if Ax is not None:
-            kw["Ax"] = np.asarray(Ax, float)
-        if q is not None:
-            kw["q"] = np.asarray(q, float)
-        if l is not None:
-            kw["l"] = np.clip(np.asarray(l, float), -INF, INF)
-        if u is not None:
-            kw["u"] = np.clip(np.asarray(u, float), -INF, INF)
-        self.solver.update(**kw)
+        st = self.inertia
+        base = np.zeros(len(self._pdx))
+        base[self.h_pos] = hv
+        base[self.p_diag] += shift
+        delta, first = 0.0, True
+        while True:
+            check_deadline(deadline)
+            v = base.copy()
+            v[self.p_diag] += delta + 1e-12
+            ok = self._pd.factor(v)
+            self.factorizations += 1
+            if ok and self._pd.negative == 0:
+                break
+            if first:
+                delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
+                first = False
+            else:
+                delta *= st.grow_first if st.last == 0.0 else st.grow
+            if delta > st.delta_max:
+                break
+        if delta > 0:
+            st.last = delta
+        self.delta_p = delta
+        return v
 
-    def solve(self, x0=None, y0=None) -> QPSolution:
-        if self.deadline is not None:
-            remaining = self.deadline - time.perf_counter()
+    def solve(self, hv, jv, grad, lo_g, up_g, lo_x, up_x, x0=None, y0=None, deadline=None, shift=0.0):
+        """``(d, y, status)`` of the capped OSQP solve; ``y`` has the row multipliers first, then
+        the bound multipliers (OSQP's sign convention is IPOPT's)."""
+        Px = self.convexify(hv, deadline, shift)
+        Ax = np.zeros(len(self.a_rows))
+        Ax[self.j_pos] = jv
+        Ax[self.i_pos] = 1.0
+        lo = np.clip(np.concatenate([lo_g, lo_x]), -INF, INF)
+        up = np.clip(np.concatenate([up_g, up_x]), -INF, INF)
+        s = self.solver
+        s.update(Px=Px, Ax=Ax, q=np.asarray(grad, float), l=lo, u=up)
+        if deadline is not None:
+            remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 raise DeadlineReached
-            # OSQP's own limit (seconds, 0 = none): a QP of 100000 ADMM iterations no longer
-            # overruns the SQP's max_wall_time
-            self.solver.update_settings(time_limit=float(remaining))
+            s.update_settings(time_limit=float(remaining))
         if x0 is not None or y0 is not None:
-            self.solver.warm_start(x=x0, y=y0)
-        res = self.solver.solve(raise_error=False)
+            s.warm_start(x=x0, y=y0)
+        res = s.solve(raise_error=False)
+        self.calls += 1
+        self.iterations += int(res.info.iter)
+        self.last_iterations = int(res.info.iter)
         name = str(res.info.status).lower()
         if "time limit" in name:
             raise DeadlineReached
-        if name.startswith("solved inaccurate"):
-            st = "inaccurate"
-        elif name.startswith("solved"):
-            st = "solved"
-        elif "primal infeasible" in name:
-            st = "infeasible"
+        if "primal infeasible" in name:
+            status = "infeasible"
         elif "dual infeasible" in name:
-            st = "unbounded"
-        elif "non convex" in name or "non-convex" in name or "nonconvex" in name:
-            st = "nonconvex"
-        elif "maximum iterations" in name or "max iter" in name:
-            st = "inaccurate"
+            status = "unbounded"
+        elif name.startswith("solved") or "maximum iterations" in name:
+            status = "solved"
         else:
-            st = "failed"
-        x = np.asarray(res.x, float).copy() if res.x is not None else np.full(self.n, np.nan)
-        y = np.asarray(res.y, float).copy() if res.y is not None else np.full(self.mA, np.nan)
-        if st in ("solved", "inaccurate") and not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            st = "failed"
-        return QPSolution(x, y, st, int(res.info.iter), osqp_status=str(res.info.status))
+            status = "failed"
+        d = None if res.x is None else np.asarray(res.x, float).copy()
+        y = None if res.y is None else np.asarray(res.y, float).copy()
+        if status == "solved" and (d is None or y is None or not (np.all(np.isfinite(d)) and np.all(np.isfinite(y)))):
+            status = "failed"
+        return d, y, status
 
 
-def _with_explicit(M: sp.csc_matrix) -> sp.csc_matrix:
-    """OSQP reads the pattern from indptr/indices; keep explicit zeros (no eliminate_zeros)."""
-    M = sp.csc_matrix((M.data.copy(), M.indices.copy(), M.indptr.copy()), shape=M.shape)
-    return M
+def _indptr(cols: np.ndarray, n: int) -> np.ndarray:
+    """CSC column pointers of entries sorted by column."""
+    return np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))]).astype(np.int64)
