@@ -55,13 +55,15 @@ def test_barrier_multipliers_satisfy_stationarity():
     assert np.allclose(r.lam_x, ref.lam_x, atol=1e-3 * np.abs(ref.lam_x).max())
 
 
-def test_auto_crosses_over_to_the_active_set_phase():
-    """hang-glider: the interior-point start hands over to exact active-set steps, which end at
-    IPOPT's optimum without the barrier's bias."""
+def test_crossover_to_the_active_set_phase():
+    """hang-glider with ``crossover_mu=1e-3``: the interior-point phase hands over to exact
+    active-set steps (iteration 20 measured), which end at IPOPT's optimum."""
     _, nlp = library_nlp("hang-glider")
-    r = Sqp().solve(nlp)
+    r = Sqp(crossover_mu=1e-3).solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message
+    assert r.stats.get("crossover_iteration") is not None
+    assert "crossover at mu" in r.log
     assert abs(r.f - ref.f) <= 1e-8 * abs(ref.f)
 
 

@@ -53,7 +53,12 @@ def _push(v, lo, up, k=1e-2):
 
 
 class Barrier:
-    """The primal-dual iterate ``(x, s, y, z_L, z_U, v_L, v_U)`` of the interior-point phase.
+    """The primal-dual iterate of the interior-point phase: ``x``, the slacks ``s`` of the
+    inequality rows, the row multipliers ``y`` and one multiplier ``z`` per finite bound.
+
+    The bounds of ``x`` and ``s`` are held as one list of *pairs* into ``v = [x; s]``: index
+    ``idx``, side ``sgn`` (+1 lower, -1 upper) and bound ``bnd``, so that the slack of a pair is
+    ``sgn (v[idx] - bnd)`` and every barrier quantity is one vector operation.
 
     Parameters
     ----------
@@ -65,78 +70,85 @@ class Barrier:
         Start multipliers of the rows.
     mu : float
         Initial barrier parameter.
+    lam_x : numpy.ndarray, optional
+        Start bound multipliers (a warm start: ``z`` from their signs, at least ``push``).
+    push : float
+        IPOPT's bound push (1e-2; a warm start: 1e-9, as IPOPT's ``warm_start_bound_push``).
     """
 
     kappa_sigma = 1e10
 
-    def __init__(self, lbx, ubx, lbg, ubg, x, g, y, mu: float = 0.1):
+    def __init__(self, lbx, ubx, lbg, ubg, x, g, y, mu: float = 0.1, lam_x=None, push: float = 1e-2):
         n, m = len(lbx), len(lbg)
+        self.n, self.m = n, m
         self.fixed = lbx == ubx
         self.eq = lbg == ubg
         lx, ux = _relaxed(lbx, ubx, self.fixed)
-        ineq = ~self.eq
         lg, ug = _relaxed(lbg, ubg, self.eq)
-        self.lx, self.ux, self.lg, self.ug = lx, ux, lg, ug
-        self.hasL = np.isfinite(lx) & ~self.fixed
-        self.hasU = np.isfinite(ux) & ~self.fixed
+        self.lg = lg
+        ineq = ~self.eq
         # inequality rows with at least one finite side get a slack; free rows stay out
         self.rows = ineq & (np.isfinite(lg) | np.isfinite(ug))
         self.free_rows = ineq & ~self.rows
-        self.hasGL = self.rows & np.isfinite(lg)
-        self.hasGU = self.rows & np.isfinite(ug)
-        self.x = np.where(self.fixed, lbx, _push(np.asarray(x, float), np.where(self.hasL, lx, -np.inf),
-                                                  np.where(self.hasU, ux, np.inf)))
-        self.s = _push(np.asarray(g, float), np.where(self.hasGL, lg, -np.inf), np.where(self.hasGU, ug, np.inf))
+        hasL, hasU = np.isfinite(lx) & ~self.fixed, np.isfinite(ux) & ~self.fixed
+        hasGL, hasGU = self.rows & np.isfinite(lg), self.rows & np.isfinite(ug)
+        iL, iU, jL, jU = (np.flatnonzero(a) for a in (hasL, hasU, hasGL, hasGU))
+        self.idx = np.concatenate([iL, iU, n + jL, n + jU])
+        self.sgn = np.concatenate([np.ones(len(iL)), -np.ones(len(iU)), np.ones(len(jL)), -np.ones(len(jU))])
+        self.bnd = np.concatenate([lx[iL], ux[iU], lg[jL], ug[jU]])
+        self.on_x = self.idx < n
+        self.x = np.where(self.fixed, lbx, _push(np.asarray(x, float), np.where(hasL, lx, -np.inf),
+                                                  np.where(hasU, ux, np.inf), push))
+        self.s = np.where(self.rows, _push(np.asarray(g, float), np.where(hasGL, lg, -np.inf),
+                                           np.where(hasGU, ug, np.inf), push), 0.0)
         self.y = np.where(self.free_rows, 0.0, np.asarray(y, float))
-        self.zL = np.where(self.hasL, 1.0, 0.0)
-        self.zU = np.where(self.hasU, 1.0, 0.0)
-        self.vL = np.where(self.hasGL, 1.0, 0.0)
-        self.vU = np.where(self.hasGU, 1.0, 0.0)
+        if lam_x is None:
+            self.z = np.ones(len(self.idx))
+        else:
+            # z_U - z_L = lam_x on the variables, v_U - v_L = y on the rows
+            lam = np.concatenate([np.asarray(lam_x, float), self.y])[self.idx]
+            self.z = np.maximum(-self.sgn * lam, push)
         self.mu = float(mu)
-        self.n, self.m = n, m
 
     # -- slacks and weights ------------------------------------------------------------------
-    def slacks(self, x=None, s=None):
-        x = self.x if x is None else x
-        s = self.s if s is None else s
-        with np.errstate(invalid="ignore"):
-            sL = np.where(self.hasL, x - self.lx, 1.0)
-            sU = np.where(self.hasU, self.ux - x, 1.0)
-            tL = np.where(self.hasGL, s - self.lg, 1.0)
-            tU = np.where(self.hasGU, self.ug - s, 1.0)
-        return sL, sU, tL, tU
+    def slack(self, x=None, s=None) -> np.ndarray:
+        """The slack of every pair (at ``(x, s)``, default the iterate)."""
+        v = np.concatenate([self.x if x is None else x, self.s if s is None else s])
+        return self.sgn * (v[self.idx] - self.bnd)
+
+    def _spread(self, w: np.ndarray):
+        """``(per variable, per row)`` sums of the pair values ``w``."""
+        t = np.bincount(self.idx, w, minlength=self.n + self.m)
+        return t[:self.n], t[self.n:]
 
     def sigmas(self):
-        sL, sU, tL, tU = self.slacks()
-        sx = np.where(self.hasL, self.zL / sL, 0.0) + np.where(self.hasU, self.zU / sU, 0.0)
-        ss = np.where(self.hasGL, self.vL / tL, 0.0) + np.where(self.hasGU, self.vU / tU, 0.0)
-        return sx, ss
+        return self._spread(self.z / self.slack())
 
     def barrier_value(self, x, s) -> float:
         """``-mu sum(log slacks)`` at ``(x, s)``; nan outside the relaxed bounds."""
-        sL, sU, tL, tU = self.slacks(x, s)
-        parts = [sL[self.hasL], sU[self.hasU], tL[self.hasGL], tU[self.hasGU]]
-        if any(np.any(p <= 0) for p in parts):
+        sl = self.slack(x, s)
+        if np.any(sl <= 0):
             return float("nan")
-        return -self.mu * float(sum(np.log(p).sum() for p in parts))
+        return -self.mu * float(np.log(sl).sum())
 
-    def barrier_gradients(self):
-        """``(d/dx, d/ds)`` of the barrier term at the iterate."""
-        sL, sU, tL, tU = self.slacks()
-        mu = self.mu
-        gx = np.where(self.hasL, -mu / sL, 0.0) + np.where(self.hasU, mu / sU, 0.0)
-        gs = np.where(self.hasGL, -mu / tL, 0.0) + np.where(self.hasGU, mu / tU, 0.0)
-        return gx, gs
+    def barrier_gradients(self, mu=None):
+        """``(d/dx, d/ds)`` of the barrier term at the iterate (parameter ``mu``)."""
+        mu = self.mu if mu is None else mu
+        return self._spread(-mu * self.sgn / self.slack())
 
     def residual_rows(self, g):
         """``c = [g_E - b; g_I - s]`` (0 on free rows)."""
         return np.where(self.eq, g - self.lg, np.where(self.rows, g - self.s, 0.0))
 
+    def bound_multipliers(self):
+        """``(per variable, per row)`` of ``-sgn z``: ``z_U - z_L`` in IPOPT's convention."""
+        return self._spread(-self.sgn * self.z)
+
     # -- multipliers of the NLP --------------------------------------------------------------
     def lam_x(self, grad=None, JTy=None):
         """Bound multipliers ``z_U - z_L``; a fixed variable's from stationarity (when ``grad``
         and ``J^T y`` are given)."""
-        lx = np.where(self.hasU, self.zU, 0.0) - np.where(self.hasL, self.zL, 0.0)
+        lx = self.bound_multipliers()[0]
         if grad is not None:
             lx = np.where(self.fixed, -(grad + JTy), lx)
         return lx
@@ -146,128 +158,113 @@ class Barrier:
 
     def active_set(self) -> WorkingSet:
         """Bounds and row sides whose multiplier exceeds the slack (IPOPT's active-set guess)."""
-        sL, sU, tL, tU = self.slacks()
-        sx = np.zeros(self.n, np.int8)
-        sx[self.hasL & (self.zL > sL)] = -1
-        sx[self.hasU & (self.zU > sU)] = 1
-        sg = np.zeros(self.m, np.int8)
-        sg[self.hasGL & (self.vL > tL)] = -1
-        sg[self.hasGU & (self.vU > tU)] = 1
-        return WorkingSet(sg, sx)
+        act = self.z > self.slack()
+        side = np.zeros(self.n + self.m, np.int8)
+        side[self.idx[act]] = -self.sgn[act].astype(np.int8)
+        return WorkingSet(side[self.n:].copy(), side[:self.n].copy())
 
     # -- the step --------------------------------------------------------------------------
-    def dual_steps(self, dx, ds):
-        sL, sU, tL, tU = self.slacks()
-        mu = self.mu
-        dzL = np.where(self.hasL, mu / sL - self.zL - self.zL / sL * dx, 0.0)
-        dzU = np.where(self.hasU, mu / sU - self.zU + self.zU / sU * dx, 0.0)
-        dvL = np.where(self.hasGL, mu / tL - self.vL - self.vL / tL * ds, 0.0)
-        dvU = np.where(self.hasGU, mu / tU - self.vU + self.vU / tU * ds, 0.0)
-        return dzL, dzU, dvL, dvU
+    def pair_steps(self, dx, ds):
+        """The slack steps of the pairs."""
+        return self.sgn * np.concatenate([dx, ds])[self.idx]
 
-    def fraction_to_boundary(self, dx, ds) -> float:
-        tau = max(0.99, 1.0 - self.mu)
-        sL, sU, tL, tU = self.slacks()
-        a = 1.0
-        for mask, sl, dv in ((self.hasL, sL, dx), (self.hasU, sU, -dx), (self.hasGL, tL, ds), (self.hasGU, tU, -ds)):
-            neg = mask & (dv < 0)
-            if neg.any():
-                a = min(a, float(np.min(-tau * sl[neg] / dv[neg])))
-        return a
+    def dual_steps(self, dx, ds, mu=None):
+        mu = self.mu if mu is None else mu
+        sl = self.slack()
+        return mu / sl - self.z - self.z / sl * self.pair_steps(dx, ds)
 
-    def dual_fraction(self, dz) -> float:
-        tau = max(0.99, 1.0 - self.mu)
-        a = 1.0
-        for mask, v, dv in zip((self.hasL, self.hasU, self.hasGL, self.hasGU), (self.zL, self.zU, self.vL, self.vU), dz):
-            neg = mask & (dv < 0)
-            if neg.any():
-                a = min(a, float(np.min(-tau * v[neg] / dv[neg])))
-        return a
+    def fraction_to_boundary(self, dx, ds, mu=None) -> float:
+        return _fraction(self.slack(), self.pair_steps(dx, ds), self.mu if mu is None else mu)
+
+    def dual_fraction(self, dz, mu=None) -> float:
+        return _fraction(self.z, dz, self.mu if mu is None else mu)
 
     def accept(self, x, s, alpha, dy, dz, alpha_z):
         self.x, self.s = x, s
         self.y = self.y + alpha * dy
-        self.zL, self.zU, self.vL, self.vU = (v + alpha_z * d for v, d in zip((self.zL, self.zU, self.vL, self.vU), dz))
+        self.z = self.z + alpha_z * dz
         self.safeguard()
 
     def safeguard(self):
         """IPOPT's bound on the primal-dual deviation: ``z`` within ``[mu / (k s), k mu / s]``."""
         k, mu = self.kappa_sigma, self.mu
-        sL, sU, tL, tU = self.slacks()
-        self.zL = np.where(self.hasL, np.clip(self.zL, mu / (k * sL), k * mu / sL), 0.0)
-        self.zU = np.where(self.hasU, np.clip(self.zU, mu / (k * sU), k * mu / sU), 0.0)
-        self.vL = np.where(self.hasGL, np.clip(self.vL, mu / (k * tL), k * mu / tL), 0.0)
-        self.vU = np.where(self.hasGU, np.clip(self.vU, mu / (k * tU), k * mu / tU), 0.0)
+        sl = self.slack()
+        self.z = np.clip(self.z, mu / (k * sl), k * mu / sl)
 
     def complementarity(self):
-        """All products slack x multiplier of the bounded quantities."""
-        sL, sU, tL, tU = self.slacks()
-        return np.concatenate([(sL * self.zL)[self.hasL], (sU * self.zU)[self.hasU],
-                               (tL * self.vL)[self.hasGL], (tU * self.vU)[self.hasGU]])
+        """All products slack x multiplier."""
+        return self.slack() * self.z
 
     def max_complementarity(self) -> float:
         return float(self.complementarity().max(initial=0.0))
 
     # -- optimality ------------------------------------------------------------------------
+    def dual_residuals(self, grad, JTy):
+        """``(stationarity in x, in s)``: ``grad f + J^T y - z_L + z_U`` and ``-y - v_L + v_U``."""
+        bx, bs = self.bound_multipliers()
+        return grad + JTy + bx, np.where(self.rows, -self.y + bs, 0.0)
+
     def errors(self, grad, JTy, g, mu: float):
         """``(total, stationarity, feasibility, complementarity)`` of the barrier problem with
         parameter ``mu`` (``mu = 0``: the NLP), IPOPT's scaling of the dual quantities."""
-        sL, sU, tL, tU = self.slacks()
-        rx = grad + JTy - np.where(self.hasL, self.zL, 0.0) + np.where(self.hasU, self.zU, 0.0)
-        rs = np.where(self.rows, -self.y - np.where(self.hasGL, self.vL, 0.0) + np.where(self.hasGU, self.vU, 0.0), 0.0)
+        rx, rs = self.dual_residuals(grad, JTy)
         c = self.residual_rows(g)
-        zsum = (np.abs(self.zL).sum() + np.abs(self.zU).sum() + np.abs(self.vL).sum() + np.abs(self.vU).sum())
-        nz = int(self.hasL.sum() + self.hasU.sum() + self.hasGL.sum() + self.hasGU.sum())
+        zsum = float(np.abs(self.z).sum())
+        nz = len(self.z)
         s_max = 100.0
         s_d = max(s_max, (np.abs(self.y).sum() + zsum) / max(1, self.m + nz)) / s_max
         s_c = max(s_max, zsum / max(1, nz)) / s_max
         stat = max(float(np.abs(rx[~self.fixed]).max(initial=0.0)), float(np.abs(rs).max(initial=0.0))) / s_d
         feas = float(np.abs(c).max(initial=0.0))
-        comp = 0.0
-        for mask, sl, v in ((self.hasL, sL, self.zL), (self.hasU, sU, self.zU), (self.hasGL, tL, self.vL), (self.hasGU, tU, self.vU)):
-            if mask.any():
-                comp = max(comp, float(np.abs(sl[mask] * v[mask] - mu).max()))
-        comp /= s_c
+        comp = float(np.abs(self.complementarity() - mu).max(initial=0.0)) / s_c
         return max(stat, feas, comp), stat, feas, comp
 
 
+def _fraction(v: np.ndarray, dv: np.ndarray, mu: float) -> float:
+    """The largest step in (0, 1] keeping ``v + a dv >= (1 - tau) v``, ``tau = max(0.99, 1 - mu)``."""
+    neg = dv < 0
+    if not neg.any():
+        return 1.0
+    tau = max(0.99, 1.0 - mu)
+    return min(1.0, float(np.min(-tau * v[neg] / dv[neg])))
+
+
 class MuRule:
-    """The barrier parameter: ``"monotone"`` (Fiacco-McCormick, IPOPT's monotone rule) or
-    ``"adaptive"``: in the free mode ``mu = sigma * mean(s z)`` with LOQO's centring
-    ``sigma = 0.1 min(0.05 (1 - xi) / xi, 2)^3``, ``xi = min(s z) / mean(s z)``, IPOPT's
-    "kkt-error" safeguard: when the KKT error has not fallen below 0.9999 times the reference in
-    4 iterations, the monotone rule takes over from ``0.8 mean(s z)`` until its barrier problem
-    is solved."""
+    """The barrier parameter.
+
+    ``"monotone"``: IPOPT's monotone (Fiacco-McCormick) rule, ``mu <- max(mu_min, min(0.2 mu,
+    mu^1.5))`` whenever the barrier problem is solved to ``10 mu``.  ``"adaptive"``: IPOPT's
+    free mode with the quality-function oracle (Nocedal, Waechter & Waltz 2009): the step is
+    affine in ``mu`` (one factorisation, two solves), ``mu = sigma mean(s z)`` with ``sigma`` in
+    ``[1e-6, 100]`` minimising the linearised primal and dual infeasibility and the
+    complementarity after the step (golden section on ``log sigma``); IPOPT's
+    "obj-constr-filter" safeguard (:meth:`check_progress`) hands over to the monotone rule
+    until its barrier problem is solved."""
 
     def __init__(self, strategy: str, mu_min: float):
         self.free = strategy == "adaptive"
         self.adaptive = self.free
         self.mu_min = mu_min
-        self.ref = None
-        self.count = 0
+        self.entries: list[tuple[float, float]] = []
 
-    def free_update(self, bar, err: float) -> None:
-        if self.ref is None or err <= 0.9999 * self.ref:
-            self.ref, self.count = err, 0
-        else:
-            self.count += 1
-            if self.count >= 4:
-                self.free = False                          # the monotone safeguard
-                cs = bar.complementarity()
-                bar.mu = max(self.mu_min, 0.8 * float(cs.mean()) if cs.size else self.mu_min)
-                return
-        cs = bar.complementarity()
-        if cs.size == 0:
-            bar.mu = self.mu_min
+    def check_progress(self, bar, f: float, theta: float) -> None:
+        """IPOPT's "obj-constr-filter" safeguard of the free mode: an iterate makes progress when
+        no earlier free-mode iterate is better in both the objective and the violation (with a
+        margin); otherwise the monotone rule takes over from ``0.8 mean(s z)``."""
+        ok = all(theta <= (1 - 1e-5) * tj or f <= fj - 1e-5 * max(tj, 1e-8) for tj, fj in self.entries)
+        if ok:
+            self.entries.append((theta, f))
             return
-        avg = float(cs.mean())
-        xi = max(float(cs.min()) / max(avg, 1e-300), 1e-300)
-        sigma = 0.1 * min(0.05 * (1.0 - xi) / xi, 2.0) ** 3
-        bar.mu = max(self.mu_min, sigma * avg)
+        self.free = False
+        cs = bar.complementarity()
+        bar.mu = max(self.mu_min, 0.8 * float(cs.mean()) if cs.size else self.mu_min)
 
-    def solved_subproblem(self, err: float) -> None:
-        if self.adaptive:
-            self.free, self.ref, self.count = True, err, 0
+    def monotone(self, bar, barrier_error) -> None:
+        while bar.mu > self.mu_min and barrier_error(bar.mu) <= 10.0 * bar.mu:
+            bar.mu = max(self.mu_min, min(0.2 * bar.mu, bar.mu ** 1.5))
+            if self.adaptive:
+                self.free, self.entries = True, []
+                break
 
 
 HEADER = (f"{'iter':>4} {'objective':>15} {'inf_pr':>9} {'kkt':>9} {'mu':>8} {'step':>9} "
@@ -280,9 +277,10 @@ class InteriorPhase:
     :meth:`Barrier.active_set` is tried (working-set rounds only, no OSQP); when it solves the QP
     and its full step is accepted with a smaller KKT error, the active-set phase takes over."""
 
-    def __init__(self, ctx, crossover: bool):
+    def __init__(self, ctx, crossover: bool, warm: bool = False):
         self.ctx = ctx
         self.crossover = crossover
+        self.warm = warm
         self.tried: set[float] = set()       # barrier parameters with a crossover attempt
 
     def run(self, p0):
@@ -295,16 +293,23 @@ class InteriorPhase:
         o, nlp, kkt, ev = ctx.o, ctx.nlp, ctx.kkt, ctx.ev
         tol = float(o["tol"])
         n = ctx.n
-        bar = self.bar = Barrier(ctx.lbx, ctx.ubx, ctx.lbg, ctx.ubg, p0.x, p0.g, p0.lam_g, float(o["mu_init"]))
-        # the barrier's bias of the objective is about (number of active bounds) x mu: the solve
-        # ends at mu <= tol / 1000 (robot-arm, 4000 bounds: 2.9e-6 relative at mu = 2.5e-9)
+        if self.warm:
+            # IPOPT's warm start (ocpkit's Ipopt(warm_start=True)): the given multipliers, bound
+            # push 1e-9, mu_init 1e-6
+            bar = Barrier(ctx.lbx, ctx.ubx, ctx.lbg, ctx.ubg, p0.x, p0.g, p0.lam_g, float(o["warm_mu"]), p0.lam_x,
+                          float(o["warm_push"]))
+        else:
+            bar = Barrier(ctx.lbx, ctx.ubx, ctx.lbg, ctx.ubg, p0.x, p0.g, p0.lam_g, float(o["mu_init"]))
+        self.bar = bar
+        # the barrier's bias of the objective is about (number of bounds) x mu: the solve ends at
+        # mu <= tol / 1000 (robot-arm, 8000 bounds: 2.9e-6 relative at mu = 2.5e-9)
         mu_min = mu_final = tol * 1e-3
         x, s = bar.x, bar.s
         free_x = ~bar.fixed
         work_g = ~bar.free_rows
         rows = bar.rows
         f, g, grad, jv, hv = ev.all(x, bar.y)
-        if not ctx.warm:
+        if not self.warm:
             # IPOPT's least-squares multipliers: min |grad f + J^T y - z|, dropped when above 1000
             y = self._least_squares_multipliers(bar, grad, jv, free_x, work_g)
             if y is not None and float(np.abs(y).max(initial=0.0)) <= 1e3:
@@ -325,51 +330,54 @@ class InteriorPhase:
                 return "max_iterations", "max_iter", f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
             if ctx.out_of_time():
                 return "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
-            mu_before = bar.mu
             if mu_rule.free:
-                mu_rule.free_update(bar, err)
-            if not mu_rule.free:
-                while bar.mu > mu_min and bar.errors(grad, JTy, g, bar.mu)[0] <= 10.0 * bar.mu:
-                    bar.mu = max(mu_min, min(0.2 * bar.mu, bar.mu ** 1.5))
-                    mu_rule.solved_subproblem(err)
-            if bar.mu != mu_before:
-                ls.reset()
+                mu_rule.check_progress(bar, f, float(np.abs(bar.residual_rows(g)).sum()))
             if bar.mu <= x_mu and bar.mu not in self.tried:
-                # the crossover: one exact active-set step from the barrier's active set; taken
-                # when the QP is solved without inertia correction (an isolated local solution:
-                # on flat, singular arcs the barrier's curvature is what makes the steps well
-                # posed) and the full step cuts the KKT error tenfold
-                self.tried.add(bar.mu)
-                p = Point(x, bar.lam_g(), bar.lam_x(grad, JTy), f, g, grad, jv, hv)
-                phase = ActiveSetPhase(ctx, ctx.theta(g))
-                out = phase.iteration(p, bar.active_set(), allow_osqp=False, require_full=True)
-                e_new = None if out is None else ctx.kkt_error(out[0])
-                if _DEBUG:
-                    print(f"    crossover at mu={bar.mu:.1e}: {'no step' if out is None else f'delta={out[2][2]:.1e} kkt {err:.2e} -> {e_new[0]:.2e}'}")
-                if out is not None and out[2][2] == 0.0:
-                    if e_new[0] <= 0.1 * err:
-                        phase.report(out[0], e_new[0], e_new[2], out[2])
-                        return "switch", (out[0], out[1], phase), None
+                out = self._crossover(bar, Point(x, bar.lam_g(), bar.lam_x(grad, JTy), f, g, grad, jv, hv), err)
+                if out is not None:
+                    return out
             sx, ss = bar.sigmas()
-            gbx, gbs = bar.barrier_gradients()
-            rbx = np.where(free_x, grad + JTy + gbx, 0.0)
-            rbs = np.where(rows, -bar.y + gbs, 0.0)
             c = bar.residual_rows(g)
             ssafe = np.where(rows, ss, 1.0)
             row_diag = np.where(rows, 1.0 / ssafe, 0.0)
-            st = kkt.factor(hv, jv, free_x, work_g, ctx.deadline, 0.0, sx, row_diag, inertia)
+            st = kkt.factor(hv, jv, free_x, work_g, ctx.deadline, 0.0, sx, row_diag, inertia, working_set=False)
             if st != "ok":
                 raise Stop("numerical_error", "no_inertia", f"interior-point KKT matrix: {st}")
+            # the step is affine in mu: solution(mu) = sol0 + mu sol1 (one factorisation)
+            bx, bs = bar.barrier_gradients(1.0)
+            rx0 = np.where(free_x, grad + JTy, 0.0)
+            rs0 = np.where(rows, -bar.y, 0.0)
 
-            def direction(cc):
-                rhs2 = np.where(bar.eq, -cc, np.where(rows, -cc - rbs / ssafe, 0.0))
-                sol = kkt.solve(np.concatenate([-rbx, rhs2]))
+            def solve_for(cc, rx, rs):
+                rhs2 = np.where(bar.eq, -cc, np.where(rows, -cc - rs / ssafe, 0.0))
+                return kkt.solve(np.concatenate([-rx, rhs2]))
+
+            mu_before = bar.mu
+            sol = None
+            if mu_rule.free:
+                sol0 = solve_for(c, rx0, rs0)
+                sol1 = solve_for(np.zeros_like(c), np.where(free_x, bx, 0.0), np.where(rows, bs, 0.0))
+                bar.mu = self._quality_mu(bar, sol0, sol1, grad, JTy, c, rs0, bs, ssafe, free_x, work_g, mu_min)
+                sol = sol0 + bar.mu * sol1
+            else:
+                mu_rule.monotone(bar, lambda mu: bar.errors(grad, JTy, g, mu)[0])
+            if bar.mu != mu_before:
+                ls.reset()
+            mu = bar.mu
+            gbx, gbs = mu * bx, mu * bs
+            rbx = np.where(free_x, grad + JTy + gbx, 0.0)
+            rbs = np.where(rows, -bar.y + gbs, 0.0)
+
+            def split(sol, rs):
                 dx = np.where(free_x, sol[:n], 0.0)
                 dy = np.where(work_g, sol[n:], 0.0)
-                ds = np.where(rows, (dy - rbs) / ssafe, 0.0)
+                ds = np.where(rows, (dy - rs) / ssafe, 0.0)
                 return dx, ds, dy
 
-            dx, ds, dy = direction(c)
+            def direction(cc):
+                return split(solve_for(cc, rbx, rbs), rbs)
+
+            dx, ds, dy = split(solve_for(c, rbx, rbs) if sol is None else sol, rbs)
             dz = bar.dual_steps(dx, ds)
             a_max = bar.fraction_to_boundary(dx, ds)
             a_z = bar.dual_fraction(dz)
@@ -397,6 +405,10 @@ class InteriorPhase:
             trial = ls.search(np.concatenate([x, s]), np.concatenate([dx, ds]), phi0, th0, gd, 0.0, 0.0, 0.0,
                               evaluate, soc if o["soc"] else None, lambda v: v, alpha0=a_max, fallback=False)
             if trial is None:
+                if ls.nan_hit:
+                    raise Stop("numerical_error", "nan_in_line_search",
+                               f"the interior-point line search met NaN/inf in f or g (KKT error {err:.2e}, "
+                               f"mu {bar.mu:.1e}): the iterates press against the functions' domain")
                 raise Stop("numerical_error", "line_search_failed",
                            f"the interior-point line search failed (KKT error {err:.2e}, mu {bar.mu:.1e})")
             alpha = trial.alpha
@@ -415,6 +427,69 @@ class InteriorPhase:
                             f"{alpha:8.2e} {kkt.delta:8.1e}{' soc' if trial.soc else ''}",
                          prim, {"step": step, "alpha": alpha, "qp_iterations": 0, "kkt": err, "mu": bar.mu})
 
+    def _crossover(self, bar, p, err):
+        """One exact active-set step from the barrier's active set; taken when the QP is solved
+        without inertia correction (an isolated local solution: on flat, singular arcs the
+        barrier's curvature is what makes the steps well posed) and the full step cuts the KKT
+        error tenfold.  ``("switch", ...)`` or None."""
+        from .active_set import ActiveSetPhase
+
+        ctx = self.ctx
+        self.tried.add(bar.mu)
+        phase = ActiveSetPhase(ctx, ctx.theta(p.g))
+        out = phase.iteration(p, bar.active_set(), allow_osqp=False, require_full=True)
+        e_new = None if out is None else ctx.kkt_error(out[0])
+        if _DEBUG:
+            print(f"    crossover at mu={bar.mu:.1e}: {'no step' if out is None else f'delta={out[2][2]:.1e} kkt {err:.2e} -> {e_new[0]:.2e}'}")
+        if out is not None and out[2][2] == 0.0 and e_new[0] <= 0.1 * err:
+            phase.report(out[0], e_new[0], e_new[2], out[2])
+            return "switch", (out[0], out[1], phase), None
+        return None
+
+    def _quality_mu(self, bar, sol0, sol1, grad, JTy, c, rs0, bs, ssafe, free_x, work_g, mu_min):
+        """The quality-function oracle (:class:`MuRule`)."""
+        n = self.ctx.n
+        sl, z = bar.slack(), bar.z
+        cs = sl * z
+        if cs.size == 0:
+            return mu_min
+        avg = float(cs.mean())
+        rows = bar.rows
+        rx, rs = bar.dual_residuals(grad, JTy)
+        rd = np.concatenate([rx[free_x], rs[rows]])
+        dual2, prim2 = float(rd @ rd) / max(1, rd.size), float(c @ c) / max(1, c.size)
+        # the pair slack steps and the dual steps are affine in mu as well
+        sol0x, sol1x = np.where(free_x, sol0[:n], 0.0), np.where(free_x, sol1[:n], 0.0)
+        y0, y1 = np.where(work_g, sol0[n:], 0.0), np.where(work_g, sol1[n:], 0.0)
+        ds0 = np.where(rows, (y0 - rs0) / ssafe, 0.0)
+        ds1 = np.where(rows, (y1 - bs) / ssafe, 0.0)
+        p0, p1 = bar.pair_steps(sol0x, ds0), bar.pair_steps(sol1x, ds1)
+        w = z / sl
+        dz0, dz1 = -z - w * p0, 1.0 / sl - w * p1
+
+        def q(log_sigma):
+            mu = float(np.exp(log_sigma)) * avg
+            dp, dz = p0 + mu * p1, dz0 + mu * dz1
+            ap, ad = _fraction(sl, dp, mu), _fraction(z, dz, mu)
+            prod = (sl + ap * dp) * (z + ad * dz)
+            return (1 - ad) ** 2 * dual2 + (1 - ap) ** 2 * prim2 + float(prod @ prod) / prod.size
+
+        lo, hi = np.log(1e-6), np.log(100.0)
+        gr = 0.5 * (np.sqrt(5.0) - 1.0)
+        a, b = hi - gr * (hi - lo), lo + gr * (hi - lo)
+        qa, qb = q(a), q(b)
+        for _ in range(8):
+            if qa <= qb:
+                hi, b, qb = b, a, qa
+                a = hi - gr * (hi - lo)
+                qa = q(a)
+            else:
+                lo, a, qa = a, b, qb
+                b = lo + gr * (hi - lo)
+                qb = q(b)
+        sigma = float(np.exp(a if qa <= qb else b))
+        return max(mu_min, sigma * avg)
+
     def _least_squares_multipliers(self, bar, grad, jv, free_x, work_g):
         kkt = self.ctx.kkt
         n = self.ctx.n
@@ -422,6 +497,6 @@ class InteriorPhase:
                         InertiaState())
         if st != "ok":
             return None
-        r = np.where(free_x, grad - np.where(bar.hasL, bar.zL, 0.0) + np.where(bar.hasU, bar.zU, 0.0), 0.0)
+        r = np.where(free_x, grad + bar.bound_multipliers()[0], 0.0)
         sol = kkt.solve(np.concatenate([-r, np.zeros(self.ctx.m)]))
         return np.where(work_g, sol[n:], 0.0)

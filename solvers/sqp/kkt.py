@@ -27,12 +27,35 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .mumps import Mumps
 
 
 def _positions(keys_sorted: np.ndarray, keys: np.ndarray) -> np.ndarray:
     return np.searchsorted(keys_sorted, keys)
+
+
+class FixedCsr:
+    """A CSR matrix whose pattern is set once: products take the values in the order of the
+    pattern's entries ``(rows, cols)`` (one triangle, mirrored, when ``symmetric``); only the
+    value array of the one scipy matrix is rewritten (a gather by a fixed index map)."""
+
+    def __init__(self, rows, cols, shape, symmetric: bool = False):
+        rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+        src = np.arange(len(rows))
+        if symmetric:
+            off = rows != cols
+            rows, cols = np.concatenate([rows, cols[off]]), np.concatenate([cols, rows[off]])
+            src = np.concatenate([src, src[off]])
+        order = np.lexsort((cols, rows))
+        self.src = src[order]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=shape[0]))])
+        self.M = sp.csr_matrix((np.zeros(len(order)), cols[order], indptr), shape=shape)
+
+    def times(self, values: np.ndarray, v: np.ndarray) -> np.ndarray:
+        self.M.data[:] = values[self.src]
+        return self.M @ v
 
 
 @dataclass
@@ -46,6 +69,7 @@ class InertiaState:
     grow: float = 8.0
     grow_first: float = 100.0
     shrink: float = 1.0 / 3.0
+    needed: bool = False        # the last factorisation needed delta > 0
 
 
 class KKT:
@@ -77,9 +101,11 @@ class KKT:
         self.x_diag = _positions(uniq, ar_n * N + ar_n)
         self.j_pos = _positions(uniq, (n + self.j_rows) * N + self.j_cols)
         self.c_diag = _positions(uniq, (n + ar_m) * N + (n + ar_m))
-        self.off = self.rows != self.cols
-        self.h_off = self.h_rows != self.h_cols
         self.values = np.zeros(self.nnz)
+        self._K = FixedCsr(self.rows, self.cols, (N, N), symmetric=True)
+        self._H = FixedCsr(self.h_rows, self.h_cols, (n, n), symmetric=True)
+        self._J = FixedCsr(self.j_rows, self.j_cols, (m, n))
+        self._JT = FixedCsr(self.j_cols, self.j_rows, (n, m))
         self.solver = Mumps(self.rows, self.cols, N)
         self.inertia = InertiaState()
         self.delta = 0.0            # delta of the current factorisation
@@ -89,30 +115,22 @@ class KKT:
         self.factorizations = 0
         self._free = None
 
-    # -- products with the pieces (no matrix objects) --------------------------------------
+    # -- products with the pieces -----------------------------------------------------------
     def hess_times(self, hv: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``H v`` for the upper-triangle values ``hv`` (the full symmetric H)."""
-        r, c = self.h_rows, self.h_cols
-        out = np.bincount(r, hv * v[c], minlength=self.n)
-        o = self.h_off
-        out += np.bincount(c[o], hv[o] * v[r[o]], minlength=self.n)
-        return out
+        return self._H.times(hv, v)
 
     def jac_times(self, jv: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``J v``."""
-        return np.bincount(self.j_rows, jv * v[self.j_cols], minlength=self.m)
+        return self._J.times(jv, v)
 
     def jac_t_times(self, jv: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``J^T y``."""
-        return np.bincount(self.j_cols, jv * y[self.j_rows], minlength=self.n)
+        return self._JT.times(jv, y)
 
     def times(self, z: np.ndarray) -> np.ndarray:
         """The current KKT matrix (``values``) times ``z``."""
-        v, r, c, o = self.values, self.rows, self.cols, self.off
-        N = self.n + self.m
-        out = np.bincount(r, v * z[c], minlength=N)
-        out += np.bincount(c[o], v[o] * z[r[o]], minlength=N)
-        return out
+        return self._K.times(self.values, z)
 
     # -- assembly ------------------------------------------------------------------------
     def assemble(self, hv: np.ndarray, jv: np.ndarray, free_x: np.ndarray, work_g: np.ndarray,
@@ -131,16 +149,19 @@ class KKT:
         self._work = work_g
 
     def factor(self, hv, jv, free_x, work_g, deadline=None, delta_start: float = 0.0, shift=0.0,
-               row_diag=None, inertia: InertiaState | None = None) -> str:
+               row_diag=None, inertia: InertiaState | None = None, working_set: bool = True) -> str:
         """Factorise the working-set matrix with the least inertia-correcting ``delta`` (IPOPT's
         rule, see the module docstring), starting at ``delta_start``.
 
-        Returns ``"ok"``; ``"dependent"`` when there are more working rows than free variables
-        (the working set is degenerate; nothing is factorised); ``"inertia"`` when no ``delta``
-        up to 1e40 gives the inertia.  ``shift`` (scalar or per variable: a Levenberg-Marquardt
+        Returns ``"ok"``; ``"dependent"`` when the working rows are dependent (more of them than
+        free variables, nothing factorised; or null pivots exactly where negative ones are
+        missing, also with ``delta_c``); ``"inertia"`` when no ``delta`` up to 1e40 gives the
+        inertia.  ``shift`` (scalar or per variable: a Levenberg-Marquardt
         term, the barrier's Sigma) is added to the Hessian's diagonal on top of ``delta``;
         ``row_diag`` see :meth:`assemble`; ``inertia`` the memory of the last correction (each
-        phase keeps its own; default :attr:`inertia`).  As IPOPT: more than ``m`` negative eigenvalues mean the reduced
+        phase keeps its own; default :attr:`inertia`); ``working_set=False`` (the
+        interior-point matrix) treats a singular matrix with ``delta_c`` as IPOPT does, by
+        growing ``delta``, never as dependent rows.  As IPOPT: more than ``m`` negative eigenvalues mean the reduced
         Hessian is not positive definite (``delta`` grows); fewer, or a singular matrix, mean
         dependent working rows (``delta_c = 1e-8``, once)."""
         from .deadline import check_deadline
@@ -150,7 +171,11 @@ class KKT:
         n_work = int(np.count_nonzero(work_g))
         if row_diag is None and n_work > int(np.count_nonzero(free_x)):
             return "dependent"       # (rows with a diagonal of their own are never dependent)
-        if delta == 0.0 and np.all(np.asarray(shift) == 0.0) and self._flat_columns(hv, free_x) > n_work:
+        if delta == 0.0 and st.last > 0.0 and st.needed:
+            # the last factorisation needed a correction: start at IPOPT's second trial (its
+            # first, delta = 0, failed on the quadrotor's singular arcs in 2 of 3 iterations)
+            delta = max(st.delta_min, st.shrink * st.last)
+        elif delta == 0.0 and np.all(np.asarray(shift) == 0.0) and self._flat_columns(hv, free_x) > n_work:
             # more free variables without curvature than working rows: singular at delta = 0
             # (an LP-like QP; factorising it costs 10-100x a regular matrix), so skip it
             delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
@@ -158,7 +183,7 @@ class KKT:
         while True:
             check_deadline(deadline)
             self.assemble(hv, jv, free_x, work_g, delta + shift, delta_c, row_diag)
-            ok = self.solver.factor(self.values)
+            ok = self.solver.factor(self.values, detect_null=working_set)
             self.factorizations += 1
             neg = self.solver.negative
             if ok and neg == self.m and not self.solver.singular:
@@ -166,6 +191,8 @@ class KKT:
             if (self.solver.singular or (ok and neg < self.m)) and delta_c == 0.0:
                 delta_c = 1e-8          # dependent working rows: regularise them, same delta
                 continue
+            if working_set and ok and self.solver.singular and neg + self.solver.null_pivots == self.m:
+                return "dependent"       # the missing negative pivots are the dependent rows'
             # wrong inertia, or still singular (zero curvature in the reduced Hessian): delta
             if first:
                 delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
@@ -175,6 +202,7 @@ class KKT:
             if delta > st.delta_max:
                 return "inertia"
         self.delta, self.delta_c, self.shift = delta, delta_c, shift
+        st.needed = delta > 0.0 and delta > 1e3 * st.delta_min
         if delta > 0:
             st.last = delta
         return "ok"
@@ -205,7 +233,7 @@ class KKT:
             if best is not None and res >= best[0]:
                 break
             best = (res, z)
-            if res <= 1e-14 * scale:
+            if res <= 1e-12 * scale:          # (IPOPT refines to a residual ratio of 1e-10)
                 break
             z = z + self.solver.solve(r)
         self.residual = best[0] / scale

@@ -5,8 +5,11 @@ Phases (``bounds``):
 
 * ``"auto"`` (default): an interior-point start (:mod:`solvers.sqp.interior`) with the
   crossover to the active-set SQP (:mod:`solvers.sqp.active_set`) once the barrier's active set
-  gives an exact QP step; a warm start (start multipliers given) goes to the active-set phase
-  directly and falls back to the interior-point phase when that fails.
+  gives an exact QP step; a warm start (start multipliers given) starts the barrier as IPOPT's
+  warm start does (the multipliers, ``mu = warm_mu``, bound push ``warm_push``) and falls back to
+  the cold start from the last iterate when its line search fails; when the barrier's line
+  search fails, the active-set phase (with its least-squares relaxation and infeasibility test)
+  takes over.
 * ``"active-set"``: the active-set SQP from the start (OSQP proposes the active set when the
   working-set rounds do not settle).
 * ``"barrier"``: the interior-point iterations only.
@@ -89,7 +92,7 @@ class Sqp(Backend):
     handles_bounds = True
     returns_multipliers = True
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "max_wall_time": None,
-                       "bounds": "auto", "crossover_mu": 1e-3, "mu_init": 0.1, "mu_strategy": "monotone", "globalization": "filter",
+                       "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "monotone", "globalization": "filter",
                        "soc": True, "qp_rounds": 10, "qp_max_iter": 400, "lm_init": 1e-2, "lm_decrease": 0.1,
                        "scale_max_gradient": 1000.0, "expand": False, "nan_limit": 8, "print_level": 0}
 
@@ -132,30 +135,45 @@ def _drive(ctx) -> tuple[str, str, str]:
     phase = None
     try:
         p = ctx.setup()
+        err0 = ctx.kkt_error(p)
         if ctx.progress is not None:
-            ctx.progress(0, p.f * ctx.nlp.f_scale, ctx.theta(p.g), {"kkt": ctx.kkt_error(p)[0]})
-        if mode == "active-set" or (mode == "auto" and ctx.warm):
+            ctx.progress(0, p.f * ctx.nlp.f_scale, err0[2], {"kkt": err0[0]})
+        if mode == "active-set":
             ctx.log.append(HEADER)
             phase = ActiveSetPhase(ctx, ctx.theta(p.g))
-            out = phase.run(p, None)
-            if mode == "active-set" or out[0] in ("optimal", "max_time", "max_iterations", "infeasible"):
-                return _finish(ctx, phase, out)
-            ctx.log.append(f"active-set phase: {out[0]} ({out[2]}); interior-point phase from the start point")
-            p = ctx.setup()
-        ctx.log.append(IP_HEADER)
-        phase = InteriorPhase(ctx, crossover=mode == "auto")
-        try:
-            out = phase.run(p)
-        except Stop as s:
-            if s.native != "line_search_failed" or mode != "auto":
-                raise
-            # no step the filter accepts (IPOPT would restore feasibility): the active-set phase,
-            # with its least-squares relaxation and infeasibility test, from the last iterate
-            ctx.log.append(f"interior-point phase: {s.message}; active-set phase from the last iterate\n{HEADER}")
-            ctx.stats["crossover_iteration"] = ctx.it
-            p = ctx.point(ctx.x, ctx.lam_g, ctx.lam_x)
-            phase = ActiveSetPhase(ctx, ctx.theta(p.g))
             return _finish(ctx, phase, phase.run(p, None))
+        if err0[0] <= float(ctx.o["tol"]):
+            # a warm start at a KKT point (the given multipliers): nothing to do
+            ctx.stats.update(kkt_error=float(err0[0]), stationarity=float(err0[1]),
+                             primal_infeasibility=float(err0[2]), complementarity=float(err0[3]))
+            return "optimal", "converged", f"KKT error {err0[0]:.2e} <= tol {ctx.o['tol']:g} at the start"
+        warm = ctx.warm
+        while True:
+            ctx.log.append(IP_HEADER)
+            phase = InteriorPhase(ctx, crossover=mode == "auto", warm=warm)
+            try:
+                out = phase.run(p)
+                break
+            except Stop as s:
+                if s.native != "line_search_failed":
+                    raise
+                if warm:
+                    # a warm start the barrier cannot use (IPOPT's warm start close to bounds that
+                    # the new problem moves): the cold interior-point start from the last iterate
+                    ctx.log.append(f"interior-point phase (warm start): {s.message}; cold start from the last iterate")
+                    warm = False
+                    p = ctx.point(ctx.x, ctx.lam_g, ctx.lam_x)
+                    continue
+                if mode != "auto":
+                    raise
+                # no step the filter accepts (IPOPT would restore feasibility): the active-set
+                # phase, with its least-squares relaxation and infeasibility test, from the last
+                # iterate
+                ctx.log.append(f"interior-point phase: {s.message}; active-set phase from the last iterate\n{HEADER}")
+                ctx.stats["crossover_iteration"] = ctx.it
+                p = ctx.point(ctx.x, ctx.lam_g, ctx.lam_x)
+                phase = ActiveSetPhase(ctx, ctx.theta(p.g))
+                return _finish(ctx, phase, phase.run(p, None))
         if out[0] != "switch":
             return _finish(ctx, phase, out)
         point, ws, active = out[1]

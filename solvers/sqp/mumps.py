@@ -168,10 +168,13 @@ class Mumps:
         self._s.job = job
         self._fn(ctypes.byref(self._s))
 
-    def factor(self, values: np.ndarray) -> bool:
-        """Numeric factorisation with ``values``; False when MUMPS failed for other reasons than
-        singularity (then :attr:`negative` is -1)."""
+    def factor(self, values: np.ndarray, detect_null: bool = True) -> bool:
+        """Numeric factorisation with ``values``; False when MUMPS failed (then :attr:`negative`
+        is -1).  ``detect_null`` switches MUMPS' null pivot detection (off for matrices whose
+        scale spans many orders, e.g. interior-point matrices with large ``z / s``: there the
+        absolute threshold would call regular pivots null)."""
         s = self._s
+        s.icntl[23] = 1 if detect_null else 0
         self._a[:] = values
         if not self._analysed:
             self._call(1)

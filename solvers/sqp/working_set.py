@@ -71,16 +71,22 @@ class Step:
     info: dict = field(default_factory=dict)
 
 
-def initial_working_set(qp: QPData, lam_g: np.ndarray, lam_x: np.ndarray, tol: float = 0.0) -> WorkingSet:
-    """The working set the multipliers mark: a row or a bound with a nonzero multiplier of the
-    right sign on a finite side (a cold start: the equality rows and the fixed variables)."""
-    sg = np.zeros(len(qp.lo_g), np.int8)
-    sg[(lam_g < -tol) & np.isfinite(qp.lo_g)] = -1
-    sg[(lam_g > tol) & np.isfinite(qp.up_g)] = 1
-    sx = np.zeros(len(qp.lo_x), np.int8)
-    sx[(lam_x < -tol) & np.isfinite(qp.lo_x)] = -1
-    sx[(lam_x > tol) & np.isfinite(qp.up_x)] = 1
-    return WorkingSet(sg, sx)
+def initial_working_set(qp: QPData, lam_g: np.ndarray, lam_x: np.ndarray) -> WorkingSet:
+    """The working set the multipliers mark: a row side or a bound whose multiplier has the
+    side's sign and exceeds the distance to it (the rule IPOPT's multipliers need: theirs are
+    nonzero on every bound, about mu / distance).  A cold start: the equality rows and the fixed
+    variables only."""
+
+    def sides(lam, lo, up):
+        # lo, up: the bounds of the step (``lbx - x`` ...): the distances to the sides
+        dist_lo = np.where(np.isfinite(lo), -lo, np.inf)
+        dist_up = np.where(np.isfinite(up), up, np.inf)
+        side = np.zeros(len(lam), np.int8)
+        side[(lam < 0) & (-lam > dist_lo)] = -1
+        side[(lam > 0) & (lam > dist_up)] = 1
+        return side
+
+    return WorkingSet(sides(lam_g, qp.lo_g, qp.up_g), sides(lam_x, qp.lo_x, qp.up_x))
 
 
 class WorkingSetSolver:

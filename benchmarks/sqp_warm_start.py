@@ -1,0 +1,110 @@
+"""Warm-started re-solves, sqp against IPOPT (issue #19, docs/backends.md).
+
+Three cases, each a re-solve from a previous solution through the existing warm-start path
+(a guess dict from the solution, ``ocp.mesh_refinement.guess_from_solution``, with its
+multipliers ``guess["multipliers"] = sol._multiplier_data``; IPOPT with ``warm_start=True``):
+
+* the mesh-refinement sequence of the double integrator (from 1 x 4 LG nodes, tolerance 1e-8)
+  and of the quadrotor (LG 20 nodes, three mesh iterations), as IPOPT's ``mesh_tolerance=``
+  solve chose it: every mesh after the first re-solved from IPOPT's solution on the mesh
+  before, by each solver (the same meshes and guesses for both); compared: the summed wall time
+  (``ocp.solve``, transcription included) and NLP iterations of these re-solves;
+* the quadrotor (LG 20) with its target moved by 10 %, from the solution for the old target.
+
+Usage::
+
+    PYTHONPATH=. python benchmarks/sqp_warm_start.py [--solver-options "bounds='barrier'"]
+
+Numbers are measured in one process (ratios within one run); nothing is edited by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+import ocp
+from ocp.mesh_refinement import guess_from_solution
+
+
+def mesh_sequence(problem, solver, options, transcription="lg", **kw):
+    """``(status, iterations, wall time [s])`` summed over the warm-started re-solves of IPOPT's
+    mesh-refinement sequence: every mesh after the first, from IPOPT's solution on the mesh
+    before (the same meshes and guesses for both solvers)."""
+    from ocp.mesh_refinement import MeshOptions, _scheme_points
+    from ocp.solve import resolve_transcription
+
+    ref = ocp.solve(problem, transcription=transcription, solver="ipopt", verify=False, **kw)
+    hist = ref.mesh_history
+    gap = MeshOptions().min_switch_gap
+    tcls = type(resolve_transcription(transcription))
+    prev = None
+    total_it, total_t, status = 0, 0.0, "optimal"
+    for k, h in enumerate(hist):
+        t_opts = {}
+        if h["free_boundaries"] or h["fixed_controls"]:
+            t_opts = {"free_boundaries": h["free_boundaries"], "fixed_controls": h["fixed_controls"],
+                      "min_boundary_gap": gap}
+        mesh = dict(nodes=h["degrees"], mesh=list(np.diff(h["boundaries"])), transcription_options=t_opts)
+        if prev is not None:
+            guess = guess_from_solution(prev, _scheme_points(tcls, {}, h["degrees"], np.asarray(h["boundaries"])))
+            guess["multipliers"] = prev._multiplier_data
+            o = dict(options, warm_start=True) if solver == "ipopt" else options
+            t0 = time.perf_counter()
+            s = ocp.solve(problem, transcription=transcription, solver=solver, guess=guess, verify=False, **mesh, **o)
+            total_t += time.perf_counter() - t0
+            total_it += s.stats["iterations"]
+            if s.status != "optimal":
+                status = s.status
+        prev = ocp.solve(problem, transcription=transcription, solver="ipopt", verify=False, **mesh)
+    return status, total_it, total_t
+
+
+def target_change(solver, options, factor: float = 1.1):
+    """``(status, iterations, wall time [s])`` of the quadrotor re-solved for a target
+    moved by ``factor`` from IPOPT's solution for the old target (LG 20)."""
+    from problems.quadrotor import CONDITION_I, Quadrotor
+
+    old = ocp.solve(Quadrotor(), transcription="lg", nodes=20, solver="ipopt", verify=False)
+    t = np.asarray(old.t)
+    guess = guess_from_solution(old, -1.0 + 2.0 * (t - old.t0) / (old.tf - old.t0))
+    guess["multipliers"] = old._multiplier_data
+    new = Quadrotor(target=tuple(factor * np.asarray(CONDITION_I)))
+    t0 = time.perf_counter()
+    if solver == "ipopt":
+        options = dict(options, warm_start=True)
+    s = ocp.solve(new, transcription="lg", nodes=20, solver=solver, guess=guess, verify=False, **options)
+    return s.status, s.stats["iterations"], time.perf_counter() - t0
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solver-options", default="", help="extra sqp options, e.g. \"bounds='barrier'\"")
+    a = ap.parse_args(argv)
+    sqp_opts = eval(f"dict({a.solver_options})")            # noqa: S307 - a command-line convenience
+    warnings.simplefilter("ignore")
+    # warm-up: the first solve of each backend in a process pays its imports and plugin loading
+    for solver in ("ipopt", "sqp"):
+        ocp.solve("double-integrator", solver=solver, verify=False)
+    cases = [
+        ("double-integrator mesh refinement", lambda s, o: mesh_sequence(
+            "double-integrator", s, o, nodes=4, intervals=1, mesh_tolerance=1e-8)),
+        ("quadrotor mesh refinement (3 meshes)", lambda s, o: mesh_sequence(
+            "quadrotor", s, o, nodes=20, mesh_tolerance=1e-6, max_mesh_iterations=3)),
+        ("quadrotor target +10 %", target_change),
+    ]
+    print("| case | IPOPT (warm_start) status | IPOPT iterations | IPOPT wall [s] | sqp status | "
+          "sqp iterations | sqp wall [s] | time ratio |")
+    print("|---|---|---|---|---|---|---|---|")
+    for label, run in cases:
+        ri = run("ipopt", {})
+        rs = run("sqp", sqp_opts)
+        print(f"| {label} | {ri[0]} | {ri[1]} | {ri[2]:.3f} | {rs[0]} | {rs[1]} | {rs[2]:.3f} | "
+              f"{rs[2] / ri[2]:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
