@@ -56,10 +56,10 @@ def test_barrier_multipliers_satisfy_stationarity():
 
 
 def test_crossover_to_the_active_set_phase():
-    """hang-glider with ``crossover_mu=1e-3``: the interior-point phase hands over to exact
+    """hang-glider with ``crossover_mu=1e-3`` (monotone mu): the interior-point phase hands over to exact
     active-set steps (iteration 20 measured), which end at IPOPT's optimum."""
     _, nlp = library_nlp("hang-glider")
-    r = Sqp(crossover_mu=1e-3).solve(nlp)
+    r = Sqp(crossover_mu=1e-3, mu_strategy="monotone").solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message
     assert r.stats.get("crossover_iteration") is not None

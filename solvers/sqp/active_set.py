@@ -139,7 +139,8 @@ class ActiveSetPhase:
             # consistent (to rounding), or no least-squares step: the QP as it is
             self.restoring = False
             return qp
-        if v_now > tol and v_now - v_lin <= 1e-7 * max(1.0, v_now):
+        prim = float(np.max(np.maximum(0.0, np.maximum(ctx.lbg - p.g, p.g - ctx.ubg)), initial=0.0))
+        if prim > max(1e3 * tol, 1e-6) and v_now - v_lin <= 1e-7 * v_now:
             raise Stop("infeasible", "infeasible_stationary",
                        f"locally infeasible: the linearised constraints cannot reduce the violation "
                        f"({v_now:.3e}, l1; least-squares step)")

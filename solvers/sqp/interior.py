@@ -225,8 +225,8 @@ def _fraction(v: np.ndarray, dv: np.ndarray, mu: float) -> float:
     neg = dv < 0
     if not neg.any():
         return 1.0
-    tau = max(0.99, 1.0 - mu)
-    return min(1.0, float(np.min(-tau * v[neg] / dv[neg])))
+    r = -v[neg] / dv[neg]
+    return min(1.0, max(0.99, 1.0 - mu) * float(r.min()))
 
 
 class MuRule:
@@ -237,7 +237,7 @@ class MuRule:
     free mode with the quality-function oracle (Nocedal, Waechter & Waltz 2009): the step is
     affine in ``mu`` (one factorisation, two solves), ``mu = sigma mean(s z)`` with ``sigma`` in
     ``[1e-6, 100]`` minimising the linearised primal and dual infeasibility and the
-    complementarity after the step (golden section on ``log sigma``); IPOPT's
+    complementarity after the step (IPOPT's golden section in ``sigma``); IPOPT's
     "obj-constr-filter" safeguard (:meth:`check_progress`) hands over to the monotone rule
     until its barrier problem is solved."""
 
@@ -317,7 +317,7 @@ class InteriorPhase:
                 f, g, grad, jv, hv = ev.all(x, bar.y)
         ls = LineSearch("filter", float(np.abs(bar.residual_rows(g)).sum()))
         inertia = InertiaState()              # this phase's memory of the inertia correction
-        mu_rule = MuRule(o["mu_strategy"], mu_min)
+        mu_rule = MuRule(o["warm_mu_strategy"] if self.warm else o["mu_strategy"], mu_min)
         x_mu = float(o["crossover_mu"]) if self.crossover else -1.0
         JTy = kkt.jac_t_times(jv, bar.y)
         err, stat, prim, comp = bar.errors(grad, JTy, g, 0.0)
@@ -348,17 +348,22 @@ class InteriorPhase:
             rx0 = np.where(free_x, grad + JTy, 0.0)
             rs0 = np.where(rows, -bar.y, 0.0)
 
+            def rhs_for(cc, rx, rs):
+                return np.concatenate([-rx, np.where(bar.eq, -cc, np.where(rows, -cc - rs / ssafe, 0.0))])
+
             def solve_for(cc, rx, rs):
-                rhs2 = np.where(bar.eq, -cc, np.where(rows, -cc - rs / ssafe, 0.0))
-                return kkt.solve(np.concatenate([-rx, rhs2]))
+                return kkt.solve(rhs_for(cc, rx, rs))
 
             mu_before = bar.mu
             sol = None
             if mu_rule.free:
-                sol0 = solve_for(c, rx0, rs0)
-                sol1 = solve_for(np.zeros_like(c), np.where(free_x, bx, 0.0), np.where(rows, bs, 0.0))
+                # both right-hand sides in one MUMPS call; the refinement on the combination
+                r0 = rhs_for(c, rx0, rs0)
+                r1 = rhs_for(np.zeros_like(c), np.where(free_x, bx, 0.0), np.where(rows, bs, 0.0))
+                both = kkt.solve(np.column_stack([r0, r1]), refine=0)
+                sol0, sol1 = both[:, 0], both[:, 1]
                 bar.mu = self._quality_mu(bar, sol0, sol1, grad, JTy, c, rs0, bs, ssafe, free_x, work_g, mu_min)
-                sol = sol0 + bar.mu * sol1
+                sol = kkt.refine(r0 + bar.mu * r1, sol0 + bar.mu * sol1)
             else:
                 mu_rule.monotone(bar, lambda mu: bar.errors(grad, JTy, g, mu)[0])
             if bar.mu != mu_before:
@@ -389,11 +394,11 @@ class InteriorPhase:
                 return np.where(bar.eq, gt - bar.lg, np.where(rows, gt - st_, 0.0))
 
             def evaluate(v):
-                r = ctx.fg(v[:n])
-                if r is None:
-                    return None
                 bv = bar.barrier_value(v[:n], v[n:])
                 if not np.isfinite(bv):
+                    return False          # outside the relaxed bounds (rounding): rejected, no NaN
+                r = ctx.fg(v[:n])
+                if r is None:
                     return None
                 return r[0] + bv, r[1], float(np.abs(residual(r[1], v[n:])).sum())
 
@@ -467,18 +472,25 @@ class InteriorPhase:
         w = z / sl
         dz0, dz1 = -z - w * p0, 1.0 / sl - w * p1
 
-        def q(log_sigma):
-            mu = float(np.exp(log_sigma)) * avg
-            dp, dz = p0 + mu * p1, dz0 + mu * dz1
-            ap, ad = _fraction(sl, dp, mu), _fraction(z, dz, mu)
+        def q(sigma: float) -> float:
+            """The quality function at ``sigma``."""
+            mu = sigma * avg
+            dp = p0 + mu * p1
+            dz = dz0 + mu * dz1
+            ap = _fraction(sl, dp, mu)
+            ad = _fraction(z, dz, mu)
             prod = (sl + ap * dp) * (z + ad * dz)
             return (1 - ad) ** 2 * dual2 + (1 - ap) ** 2 * prim2 + float(prod @ prod) / prod.size
 
-        lo, hi = np.log(1e-6), np.log(100.0)
+        # IPOPT's search: which side of sigma = 1 the minimum lies on, then a golden section in
+        # sigma (at most 8 steps, to 1e-2 of the interval's top)
+        lo, hi = (1e-6, 1.0) if q(1.0 - 1e-4) < q(1.0) else (1.0, 100.0)
         gr = 0.5 * (np.sqrt(5.0) - 1.0)
         a, b = hi - gr * (hi - lo), lo + gr * (hi - lo)
         qa, qb = q(a), q(b)
         for _ in range(8):
+            if hi - lo <= 1e-2 * hi:
+                break
             if qa <= qb:
                 hi, b, qb = b, a, qa
                 a = hi - gr * (hi - lo)
@@ -487,7 +499,7 @@ class InteriorPhase:
                 lo, a, qa = a, b, qb
                 b = lo + gr * (hi - lo)
                 qb = q(b)
-        sigma = float(np.exp(a if qa <= qb else b))
+        sigma = a if qa <= qb else b
         return max(mu_min, sigma * avg)
 
     def _least_squares_multipliers(self, bar, grad, jv, free_x, work_g):

@@ -53,8 +53,10 @@ class FixedCsr:
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=shape[0]))])
         self.M = sp.csr_matrix((np.zeros(len(order)), cols[order], indptr), shape=shape)
 
-    def times(self, values: np.ndarray, v: np.ndarray) -> np.ndarray:
-        self.M.data[:] = values[self.src]
+    def times(self, values: np.ndarray, v: np.ndarray, fresh: bool = True) -> np.ndarray:
+        """The matrix with ``values`` times ``v`` (``fresh=False``: the values of the last call)."""
+        if fresh:
+            self.M.data[:] = values[self.src]
         return self.M @ v
 
 
@@ -102,6 +104,8 @@ class KKT:
         self.j_pos = _positions(uniq, (n + self.j_rows) * N + self.j_cols)
         self.c_diag = _positions(uniq, (n + ar_m) * N + (n + ar_m))
         self.values = np.zeros(self.nnz)
+        self._masks = None
+        self._K_stale = True
         self._K = FixedCsr(self.rows, self.cols, (N, N), symmetric=True)
         self._H = FixedCsr(self.h_rows, self.h_cols, (n, n), symmetric=True)
         self._J = FixedCsr(self.j_rows, self.j_cols, (m, n))
@@ -130,7 +134,9 @@ class KKT:
 
     def times(self, z: np.ndarray) -> np.ndarray:
         """The current KKT matrix (``values``) times ``z``."""
-        return self._K.times(self.values, z)
+        fresh = self._K_stale
+        self._K_stale = False
+        return self._K.times(self.values, z, fresh)
 
     # -- assembly ------------------------------------------------------------------------
     def assemble(self, hv: np.ndarray, jv: np.ndarray, free_x: np.ndarray, work_g: np.ndarray,
@@ -140,13 +146,19 @@ class KKT:
         added to the free variables' diagonal, ``-(row_diag + delta_c)`` is the diagonal of the
         working rows (``row_diag``: e.g. the inverse slack weights of an interior-point step)."""
         K = self.values
+        masks = self._masks
+        if masks is None or masks[0] is not free_x or masks[1] is not work_g:
+            # the pieces a working set keeps (the same arrays over a phase: computed once)
+            masks = self._masks = (free_x, work_g, free_x[self.h_rows] & free_x[self.h_cols],
+                                   work_g[self.j_rows] & free_x[self.j_cols])
         K[:] = 0.0
-        K[self.h_pos] = np.where(free_x[self.h_rows] & free_x[self.h_cols], hv, 0.0)
+        K[self.h_pos] = np.where(masks[2], hv, 0.0)
         K[self.x_diag] = np.where(free_x, K[self.x_diag] + x_add, 1.0)
-        K[self.j_pos] = np.where(work_g[self.j_rows] & free_x[self.j_cols], jv, 0.0)
+        K[self.j_pos] = np.where(masks[3], jv, 0.0)
         rd = delta_c if row_diag is None else row_diag + delta_c
         K[self.c_diag] = np.where(work_g, -rd, -1.0)
         self._work = work_g
+        self._K_stale = True
 
     def factor(self, hv, jv, free_x, work_g, deadline=None, delta_start: float = 0.0, shift=0.0,
                row_diag=None, inertia: InertiaState | None = None, working_set: bool = True) -> str:
@@ -216,16 +228,23 @@ class KKT:
         return int(np.count_nonzero(free_x & ~curved))
 
     def solve(self, rhs: np.ndarray, refine: int = 3) -> np.ndarray:
-        """Solve with the current factorisation, with iterative refinement against the matrix
-        without ``delta_c`` (which removes the regularisation of the working rows when they are
-        consistent; a refinement step that does not reduce the residual is not taken)."""
+        """Solve with the current factorisation (``rhs`` a vector, or one right-hand side per
+        column: one MUMPS call), with iterative refinement against the matrix without ``delta_c``
+        (which removes the regularisation of the working rows when they are consistent; a
+        refinement step that does not reduce the residual is not taken; ``refine=0``: none)."""
         z = self.solver.solve(rhs)
         if refine <= 0:
             return z
+        if z.ndim == 2:
+            return np.column_stack([self.refine(rhs[:, k], z[:, k], refine) for k in range(z.shape[1])])
+        return self.refine(rhs, z, refine)
+
+    def refine(self, rhs: np.ndarray, z: np.ndarray, steps: int = 3) -> np.ndarray:
+        """Iterative refinement of the solution ``z`` of ``rhs`` (see :meth:`solve`)."""
         scale = 1.0 + float(np.abs(rhs).max(initial=0.0))
         work = self._work
         best = None
-        for _ in range(refine + 1):
+        for _ in range(steps + 1):
             r = rhs - self.times(z)
             if self.delta_c:
                 r[self.n:] -= self.delta_c * z[self.n:] * work

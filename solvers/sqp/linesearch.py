@@ -88,7 +88,8 @@ class LineSearch:
                reduce_theta: bool = False) -> Trial | None:
         """A trial point the globalisation accepts, or None.
 
-        ``evaluate(x) -> (f, g, theta)`` (None for NaN/inf), ``soc(g_trial) -> x_corrected``
+        ``evaluate(x) -> (f, g, theta)`` (None for NaN/inf, False for a point rejected for
+        another reason), ``soc(g_trial) -> x_corrected``
         (or None), ``lin_theta`` the violation of the linearised rows after the step (0 for a
         consistent QP), ``y_max`` the largest multiplier (for ``nu``), ``clip`` projects onto the
         bounds, ``alpha0`` the first step length (the fraction to the boundary), ``fallback``
@@ -110,8 +111,8 @@ class LineSearch:
             while alpha >= amin:
                 xt = clip(x + alpha * d)
                 ev = evaluate(xt)
-                if ev is None:
-                    self.nan_hit = True
+                if ev is None or ev is False:       # None: NaN/inf; False: rejected otherwise
+                    self.nan_hit = self.nan_hit or ev is None
                     alpha *= 0.5
                     continue
                 ft, gt, tht = ev
@@ -127,7 +128,7 @@ class LineSearch:
                     xs = soc(gt)
                     if xs is not None:
                         ev2 = evaluate(xs)
-                        if ev2 is not None:
+                        if ev2 is not None and ev2 is not False:
                             fs, gs, ths = ev2
                             if mode == "filter":
                                 ok, fstep = self._accept_filter(f0, th0, gd, fs, ths, alpha0)

@@ -61,7 +61,12 @@ class Sqp(Backend):
     mu_init : float
         Initial barrier parameter (default 0.1).
     mu_strategy : {"adaptive", "monotone"}
-        Barrier parameter update (:class:`solvers.sqp.interior.MuRule`; default "monotone").
+        Barrier parameter update (:class:`solvers.sqp.interior.MuRule`; default "adaptive").
+    warm_mu_strategy : {"adaptive", "monotone"}
+        The same for a warm start (default "monotone": measured, the adaptive rule from a warm
+        start at mu = 1e-6 ran 500 iterations on the quadrotor's third mesh, docs/backends.md).
+    warm_mu, warm_push : float
+        Initial barrier parameter (1e-6) and bound push (1e-9) of a warm start, IPOPT's.
     globalization : {"filter", "merit"}
         Line search of the active-set phase: filter (Waechter & Biegler, default) or Armijo on
         the l1 merit function.  The interior-point phase always uses the filter.
@@ -92,13 +97,13 @@ class Sqp(Backend):
     handles_bounds = True
     returns_multipliers = True
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "max_wall_time": None,
-                       "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "monotone", "globalization": "filter",
+                       "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "adaptive", "warm_mu_strategy": "monotone", "globalization": "filter",
                        "soc": True, "qp_rounds": 10, "qp_max_iter": 400, "lm_init": 1e-2, "lm_decrease": 0.1,
                        "scale_max_gradient": 1000.0, "expand": False, "nan_limit": 8, "print_level": 0}
 
     #: options with a fixed set of values
     option_choices = {"globalization": ("filter", "merit"), "bounds": ("auto", "active-set", "barrier"),
-                      "mu_strategy": ("adaptive", "monotone")}
+                      "mu_strategy": ("adaptive", "monotone"), "warm_mu_strategy": ("adaptive", "monotone")}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -155,7 +160,8 @@ def _drive(ctx) -> tuple[str, str, str]:
                 out = phase.run(p)
                 break
             except Stop as s:
-                if s.native != "line_search_failed":
+                if s.native not in ("line_search_failed", "nan_in_line_search") or (
+                        s.native == "nan_in_line_search" and not warm):
                     raise
                 if warm:
                     # a warm start the barrier cannot use (IPOPT's warm start close to bounds that
