@@ -56,9 +56,10 @@ def test_barrier_multipliers_satisfy_stationarity():
 
 
 def test_crossover_to_the_active_set_phase():
-    """hang-glider with ``crossover_mu=1e-3`` (monotone mu): the interior-point phase hands over to exact
-    active-set steps (iteration 20 measured), which end at IPOPT's optimum."""
-    _, nlp = library_nlp("hang-glider")
+    """hypersensitive with ``crossover_mu=1e-3`` (monotone mu): at mu = 1.5e-4 the exact
+    active-set step from the barrier's active set cuts the KKT error from 2e-2 to 2e-5
+    (measured) and the active-set phase finishes at IPOPT's optimum."""
+    _, nlp = library_nlp("hypersensitive")
     r = Sqp(crossover_mu=1e-3, mu_strategy="monotone").solve(nlp)
     ref = Ipopt().solve(nlp)
     assert r.status == "optimal", r.message

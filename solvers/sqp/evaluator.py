@@ -4,9 +4,9 @@ Two CasADi functions are built once per solve:
 
 * ``fg(x) -> (f, g)`` for the trial points of the line search;
 * ``all(x, lam) -> (f, g, grad f, J nonzeros, triu(H) nonzeros)`` with
-  ``H = hess(f + lam^T g)``, built by ``Function.factory`` (as ``nlpsol`` builds IPOPT's
-  derivative functions; measured: 0.04-0.1 s of set-up on the library problems, 1-3 ms per
-  evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build).
+  ``H = hess(f + lam^T g)``, from two functions built by ``Function.factory`` (as ``nlpsol``
+  builds IPOPT's derivative functions; measured: 0.04-0.1 s of set-up on the library problems,
+  1-3 ms per evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build).
 
 Both are evaluated through ``Function.buffer()``: the inputs and outputs are numpy arrays
 bound once, an evaluation is one call and no CasADi matrix or scipy object is created.  The
@@ -76,12 +76,16 @@ class Evaluator:
         lam = S.sym("lam_g", nlp.m)
         oracle = ca.Function("nlp", [x, lam], [work.f, work.g, work.f + ca.dot(lam, work.g)],
                              ["x", "lam_g"], ["f", "g", "L"])
-        full = oracle.factory("sqp_all", ["x", "lam_g"], ["f", "g", "grad:f:x", "jac:g:x", "triu:hess:L:x:x"])
+        # two functions, as nlpsol builds IPOPT's: one with the Hessian evaluated 1.6x slower
+        # (quadrotor, 5053 variables: 16.7 ms against 10.5 ms for both)
+        first = oracle.factory("sqp_fgj", ["x", "lam_g"], ["f", "g", "grad:f:x", "jac:g:x"])
+        hess = oracle.factory("sqp_hess", ["x", "lam_g"], ["triu:hess:L:x:x"])
         self.n, self.m = nlp.n, nlp.m
         self._fg = _Buffered(ca.Function("sqp_fg", [x], [work.f, work.g]))
-        self._all = _Buffered(full)
-        self.j_rows, self.j_cols = _pattern(full.sparsity_out(3))
-        self.h_rows, self.h_cols = _pattern(full.sparsity_out(4))
+        self._fgj = _Buffered(first)
+        self._hess = _Buffered(hess)
+        self.j_rows, self.j_cols = _pattern(first.sparsity_out(3))
+        self.h_rows, self.h_cols = _pattern(hess.sparsity_out(0))
         self.sg: np.ndarray | None = None       # row scaling of g (None: none)
         self.evaluations = {"fg": 0, "all": 0}
 
@@ -103,7 +107,8 @@ class Evaluator:
         """``(f, g, grad, jv, hv)`` at ``x`` with multipliers ``lam`` of the (scaled) rows;
         ``jv``, ``hv`` are the nonzeros of ``J`` and of the upper triangle of ``H``."""
         lam_nlp = lam if self.sg is None else lam * self.sg
-        f, g, grad, jv, hv = self._all(x, lam_nlp)
+        f, g, grad, jv = self._fgj(x, lam_nlp)
+        hv, = self._hess(x, lam_nlp)
         self.evaluations["all"] += 1
         g, jv = g.copy(), jv.copy()
         if self.sg is not None:

@@ -109,6 +109,7 @@ class Barrier:
             lam = np.concatenate([np.asarray(lam_x, float), self.y])[self.idx]
             self.z = np.maximum(-self.sgn * lam, push)
         self.mu = float(mu)
+        self.tau = max(0.99, 1.0 - self.mu)      # the fraction to the boundary
 
     # -- slacks and weights ------------------------------------------------------------------
     def slack(self, x=None, s=None) -> np.ndarray:
@@ -173,11 +174,11 @@ class Barrier:
         sl = self.slack()
         return mu / sl - self.z - self.z / sl * self.pair_steps(dx, ds)
 
-    def fraction_to_boundary(self, dx, ds, mu=None) -> float:
-        return _fraction(self.slack(), self.pair_steps(dx, ds), self.mu if mu is None else mu)
+    def fraction_to_boundary(self, dx, ds) -> float:
+        return _fraction(self.slack(), self.pair_steps(dx, ds), self.tau)
 
-    def dual_fraction(self, dz, mu=None) -> float:
-        return _fraction(self.z, dz, self.mu if mu is None else mu)
+    def dual_fraction(self, dz) -> float:
+        return _fraction(self.z, dz, self.tau)
 
     def accept(self, x, s, alpha, dy, dz, alpha_z):
         self.x, self.s = x, s
@@ -220,13 +221,13 @@ class Barrier:
         return max(stat, feas, comp), stat, feas, comp
 
 
-def _fraction(v: np.ndarray, dv: np.ndarray, mu: float) -> float:
-    """The largest step in (0, 1] keeping ``v + a dv >= (1 - tau) v``, ``tau = max(0.99, 1 - mu)``."""
+def _fraction(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
+    """The largest step in (0, 1] keeping ``v + a dv >= (1 - tau) v``."""
     neg = dv < 0
     if not neg.any():
         return 1.0
     r = -v[neg] / dv[neg]
-    return min(1.0, max(0.99, 1.0 - mu) * float(r.min()))
+    return min(1.0, tau * float(r.min()))
 
 
 class MuRule:
@@ -237,34 +238,48 @@ class MuRule:
     free mode with the quality-function oracle (Nocedal, Waechter & Waltz 2009): the step is
     affine in ``mu`` (one factorisation, two solves), ``mu = sigma mean(s z)`` with ``sigma`` in
     ``[1e-6, 100]`` minimising the linearised primal and dual infeasibility and the
-    complementarity after the step (IPOPT's golden section in ``sigma``); IPOPT's
-    "obj-constr-filter" safeguard (:meth:`check_progress`) hands over to the monotone rule
-    until its barrier problem is solved."""
+    complementarity after the step (IPOPT's golden section in ``sigma``), at most 1000 times
+    the first mean complementarity.  IPOPT's "obj-constr-filter" safeguard: an iterate makes
+    progress when no earlier accepted one is better in both the objective and the violation
+    (margin ``1e-5 min(1, KKT error)``); without progress the fixed mode takes over at
+    ``mu = mean(s z)`` with the monotone rule, and hands back as soon as an iterate makes
+    progress.  The fraction to the boundary is ``max(0.99, 1 - KKT error)`` in the free mode,
+    ``max(0.99, 1 - mu)`` in the fixed mode."""
 
     def __init__(self, strategy: str, mu_min: float):
         self.free = strategy == "adaptive"
         self.adaptive = self.free
         self.mu_min = mu_min
+        self.mu_max = None
         self.entries: list[tuple[float, float]] = []
 
-    def check_progress(self, bar, f: float, theta: float) -> None:
-        """IPOPT's "obj-constr-filter" safeguard of the free mode: an iterate makes progress when
-        no earlier free-mode iterate is better in both the objective and the violation (with a
-        margin); otherwise the monotone rule takes over from ``0.8 mean(s z)``."""
-        ok = all(theta <= (1 - 1e-5) * tj or f <= fj - 1e-5 * max(tj, 1e-8) for tj, fj in self.entries)
-        if ok:
-            self.entries.append((theta, f))
-            return
-        self.free = False
-        cs = bar.complementarity()
-        bar.mu = max(self.mu_min, 0.8 * float(cs.mean()) if cs.size else self.mu_min)
+    def _progress(self, f: float, theta: float, err: float) -> bool:
+        margin = 1e-5 * min(1.0, err)
+        return all(f + margin < fj or theta + margin < tj for fj, tj in self.entries)
 
-    def monotone(self, bar, barrier_error) -> None:
+    def update(self, bar, f: float, theta: float, err: float, barrier_error) -> None:
+        """Before a step: the mode, the fixed mode's ``mu`` and the fraction to the boundary
+        (the free mode's ``mu`` comes from the oracle once the step is known)."""
+        if self.mu_max is None:
+            cs = bar.complementarity()
+            self.mu_max = 1e3 * float(cs.mean()) if cs.size else 1e5
+        if self.adaptive:
+            progress = self._progress(f, theta, err)
+            if progress:
+                self.entries.append((f, theta))
+                self.free = True
+            elif self.free:
+                self.free = False
+                cs = bar.complementarity()
+                bar.mu = min(self.mu_max, max(self.mu_min, float(cs.mean()) if cs.size else self.mu_min))
+                bar.tau = max(0.99, 1.0 - bar.mu)
+                return
+        if self.free:
+            bar.tau = max(0.99, 1.0 - err)
+            return
         while bar.mu > self.mu_min and barrier_error(bar.mu) <= 10.0 * bar.mu:
             bar.mu = max(self.mu_min, min(0.2 * bar.mu, bar.mu ** 1.5))
-            if self.adaptive:
-                self.free, self.entries = True, []
-                break
+        bar.tau = max(0.99, 1.0 - bar.mu)
 
 
 HEADER = (f"{'iter':>4} {'objective':>15} {'inf_pr':>9} {'kkt':>9} {'mu':>8} {'step':>9} "
@@ -330,8 +345,9 @@ class InteriorPhase:
                 return "max_iterations", "max_iter", f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
             if ctx.out_of_time():
                 return "max_time", "max_time", f"wall-time limit {o['max_wall_time']} s"
-            if mu_rule.free:
-                mu_rule.check_progress(bar, f, float(np.abs(bar.residual_rows(g)).sum()))
+            mu_before = bar.mu
+            mu_rule.update(bar, f, float(np.abs(bar.residual_rows(g)).sum()), err,
+                           lambda mu: bar.errors(grad, JTy, g, mu)[0])
             if bar.mu <= x_mu and bar.mu not in self.tried:
                 out = self._crossover(bar, Point(x, bar.lam_g(), bar.lam_x(grad, JTy), f, g, grad, jv, hv), err)
                 if out is not None:
@@ -354,7 +370,6 @@ class InteriorPhase:
             def solve_for(cc, rx, rs):
                 return kkt.solve(rhs_for(cc, rx, rs))
 
-            mu_before = bar.mu
             sol = None
             if mu_rule.free:
                 # both right-hand sides in one MUMPS call; the refinement on the combination
@@ -362,10 +377,9 @@ class InteriorPhase:
                 r1 = rhs_for(np.zeros_like(c), np.where(free_x, bx, 0.0), np.where(rows, bs, 0.0))
                 both = kkt.solve(np.column_stack([r0, r1]), refine=0)
                 sol0, sol1 = both[:, 0], both[:, 1]
-                bar.mu = self._quality_mu(bar, sol0, sol1, grad, JTy, c, rs0, bs, ssafe, free_x, work_g, mu_min)
+                bar.mu = min(mu_rule.mu_max, self._quality_mu(bar, sol0, sol1, grad, JTy, c, rs0, bs, ssafe, free_x,
+                                                              work_g, mu_min))
                 sol = kkt.refine(r0 + bar.mu * r1, sol0 + bar.mu * sol1)
-            else:
-                mu_rule.monotone(bar, lambda mu: bar.errors(grad, JTy, g, mu)[0])
             if bar.mu != mu_before:
                 ls.reset()
             mu = bar.mu
@@ -477,8 +491,8 @@ class InteriorPhase:
             mu = sigma * avg
             dp = p0 + mu * p1
             dz = dz0 + mu * dz1
-            ap = _fraction(sl, dp, mu)
-            ad = _fraction(z, dz, mu)
+            ap = _fraction(sl, dp, bar.tau)
+            ad = _fraction(z, dz, bar.tau)
             prod = (sl + ap * dp) * (z + ad * dz)
             return (1 - ad) ** 2 * dual2 + (1 - ap) ** 2 * prim2 + float(prod @ prod) / prod.size
 
