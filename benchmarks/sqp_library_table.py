@@ -5,12 +5,13 @@ Usage::
     PYTHONPATH=. python benchmarks/sqp_library_table.py [--repeat 3] [--problems a,b,...]
         [--sqp-options "bounds='barrier'"] [--json out.json]
 
-Every problem is transcribed once with its default method (as ``ocp bench --nodes default``;
-the quadrotor with LG 20 and LG 30 nodes and its default guess) and the same NLP is handed to
+Every problem is transcribed with its default method (as ``ocp bench --nodes default``; the
+quadrotor with LG 20 and LG 30 nodes and its default guess) and the NLP is handed to
 ``Ipopt()`` and ``Sqp()``.  Wall time is the backend's ``solve`` (its own set-up included: CasADi
 functions, IPOPT's ``nlpsol`` / sqp's ``Function.factory``, the linear solver's analysis), the
-minimum of ``--repeat`` solves, one solver after the other in one process after a warm-up solve
-of each (the first solve in a process pays the imports and plugin loading).  Each row has the
+minimum of ``--repeat`` solves, each of a freshly transcribed NLP, one solver after the other in
+one process after a warm-up solve of each (the first solve in a process pays the imports and
+plugin loading).  Each row has the
 status, the KKT error, the objective's relative difference to IPOPT's, iterations, wall time
 and wall time per iteration for both, and the time ratio; the last lines are the geometric
 mean and the largest ratio.  Numbers are printed from the run, never edited by hand.
@@ -45,9 +46,13 @@ def library_nlp(name: str):
     return tr.transcribe(compile_problem(prob)).nlp
 
 
-def _timed(backend_factory, nlp, repeat: int):
+def _timed(backend_factory, name, repeat: int):
+    """The fastest of ``repeat`` solves, each of a freshly transcribed NLP (as ``ocp.solve`` would:
+    CasADi caches derivatives of the problem's functions, which a second solve of the same NLP
+    would reuse)."""
     best, result = math.inf, None
     for _ in range(repeat):
+        nlp = library_nlp(name)
         backend = backend_factory()
         t0 = time.perf_counter()
         r = backend.solve(nlp)
@@ -69,8 +74,8 @@ def run(names=LIBRARY, repeat: int = 3, sqp_options: dict | None = None) -> list
     rows = []
     for name in names:
         nlp = library_nlp(name)
-        ri, ti = _timed(Ipopt, nlp, repeat)
-        rs, ts = _timed(lambda: Sqp(**(sqp_options or {})), nlp, repeat)
+        ri, ti = _timed(Ipopt, name, repeat)
+        rs, ts = _timed(lambda: Sqp(**(sqp_options or {})), name, repeat)
         rows.append({
             "problem": name, "n": nlp.n, "m": nlp.m,
             "ipopt_status": ri.status, "ipopt_iterations": ri.iterations, "ipopt_wall_s": ti,

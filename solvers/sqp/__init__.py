@@ -1,18 +1,19 @@
-"""ocpkit's own SQP method with OSQP subproblems (backend ``"sqp"``).
+"""ocpkit's own SQP method (backend ``"sqp"``), issue #19's design.
 
-``method`` holds the SQP iteration (the backend class ``Sqp``); the modules it uses:
+``method`` holds the backend class ``Sqp`` (options) and the driver of the phases; the modules
+it uses, by responsibility:
 
-* ``osqp_qp``: the OSQP subproblem with its fixed sparsity pattern, the wall-time
-  check and the ``SQP_DEBUG`` flag;
-* ``kkt``: sparse KKT linear algebra by QDLDL (positive-definiteness and inertia
-  tests, quasi-definite solves);
-* ``active_set``: the exact active-set refinement of an OSQP solution and the
-  exact-Hessian active-set steps;
-* ``evaluator``: f, g and derivatives of the NLP (with the row scaling);
-* ``elastic``: the l1-elastic QP for inconsistent subproblems.
-
-``qp`` only re-exports the names of ``osqp_qp``, ``kkt`` and ``active_set`` (the
-module that held them before).
+* ``context``: what the phases of one solve share (evaluations, scaled bounds, the KKT matrix,
+  the wall-time limit, the log and the progress callback);
+* ``evaluator``: f, g and the derivatives from CasADi through the buffer interface;
+* ``mumps``: MUMPS (shipped with casadi) through ctypes: LDL^T with the inertia;
+* ``kkt``: the working-set KKT matrix on one pattern fixed per solve, IPOPT's inertia rule;
+* ``interior``: the interior-point phase (IPOPT's primal-dual barrier, the mu rules);
+* ``active_set``: the active-set phase (working-set steps, OSQP, relaxation, infeasibility);
+* ``working_set``: the working-set rounds of a QP step; ``osqp_qp``: OSQP as the capped QP
+  step; ``restoration``: the least-squares relaxation;
+* ``linesearch``: the filter and l1-merit line searches; ``convergence``: the KKT error;
+  ``deadline``: the wall-time check.
 """
 
 from .method import Sqp

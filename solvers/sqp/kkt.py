@@ -73,6 +73,13 @@ class InertiaState:
     shrink: float = 1.0 / 3.0
     needed: bool = False        # the last factorisation needed delta > 0
 
+    def next(self, delta: float) -> float:
+        """IPOPT's next trial after ``delta`` gave the wrong inertia: from 0 to ``delta_0`` (or
+        ``delta_last / 3``), then 8x (100x while no correction was ever needed)."""
+        if delta == 0.0:
+            return self.delta_0 if self.last == 0.0 else max(self.delta_min, self.shrink * self.last)
+        return delta * (self.grow_first if self.last == 0.0 else self.grow)
+
 
 class KKT:
     """The fixed-pattern KKT matrix (see the module docstring) and its factorisation.
@@ -186,12 +193,11 @@ class KKT:
         if delta == 0.0 and st.last > 0.0 and st.needed:
             # the last factorisation needed a correction: start at IPOPT's second trial (its
             # first, delta = 0, failed on the quadrotor's singular arcs in 2 of 3 iterations)
-            delta = max(st.delta_min, st.shrink * st.last)
+            delta = st.next(0.0)
         elif delta == 0.0 and np.all(np.asarray(shift) == 0.0) and self._flat_columns(hv, free_x) > n_work:
             # more free variables without curvature than working rows: singular at delta = 0
             # (an LP-like QP; factorising it costs 10-100x a regular matrix), so skip it
-            delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
-        first = delta == 0.0
+            delta = st.next(0.0)
         while True:
             check_deadline(deadline)
             self.assemble(hv, jv, free_x, work_g, delta + shift, delta_c, row_diag)
@@ -206,11 +212,7 @@ class KKT:
             if working_set and ok and self.solver.singular and neg + self.solver.null_pivots == self.m:
                 return "dependent"       # the missing negative pivots are the dependent rows'
             # wrong inertia, or still singular (zero curvature in the reduced Hessian): delta
-            if first:
-                delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
-                first = False
-            else:
-                delta *= st.grow_first if st.last == 0.0 else st.grow
+            delta = st.next(delta)
             if delta > st.delta_max:
                 return "inertia"
         self.delta, self.delta_c, self.shift = delta, delta_c, shift

@@ -29,16 +29,21 @@ from ocp.nlp import NLP, NLPResult, ProgressCallback
 from ..base import Backend
 
 
+_BLAS = []        # threadpoolctl's controller, found once per process (its library scan: 5 ms)
+
+
 def _single_threaded_blas():
     """One BLAS thread: the factorisations here are small, and threaded BLAS on a loaded
     machine is 30x slower for them (measured: 0.09 s vs 0.003 s for n = 345)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # optional dependency
-        import contextlib
+    import contextlib
 
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # optional dependency
         return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 class Sqp(Backend):

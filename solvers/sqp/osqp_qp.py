@@ -69,22 +69,16 @@ class OsqpStep:
         base = np.zeros(len(self._pdx))
         base[self.h_pos] = hv
         base[self.p_diag] += shift
-        delta, first = 0.0, True
+        delta = 0.0
         while True:
             check_deadline(deadline)
             v = base.copy()
             v[self.p_diag] += delta + 1e-12
             ok = self._pd.factor(v)
             self.factorizations += 1
-            if ok and self._pd.negative == 0:
+            if (ok and self._pd.negative == 0) or delta > st.delta_max:
                 break
-            if first:
-                delta = st.delta_0 if st.last == 0.0 else max(st.delta_min, st.shrink * st.last)
-                first = False
-            else:
-                delta *= st.grow_first if st.last == 0.0 else st.grow
-            if delta > st.delta_max:
-                break
+            delta = st.next(delta)
         if delta > 0:
             st.last = delta
         self.delta_p = delta
