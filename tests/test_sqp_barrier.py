@@ -103,10 +103,6 @@ def test_infeasibility_is_detected_from_the_interior_point_start():
     nlp = LG(nodes=20).transcribe(compile_problem(InfeasibleTransfer())).nlp
     for bounds in ("auto", "barrier"):
         r = Sqp(bounds=bounds).solve(nlp)
-        if bounds == "barrier":
-            # the barrier alone has no restoration phase: its line search fails
-            assert r.status == "numerical_error", (r.status, r.message)
-            continue
         assert r.status == "infeasible", (r.status, r.message)
         assert nlp.violation(r.x) == pytest.approx(0.8, abs=1e-6)   # x(1) = 1 instead of 5 (scale 5)
 

@@ -12,7 +12,9 @@ Phases (``bounds``):
   takes over.
 * ``"active-set"``: the active-set SQP from the start (OSQP proposes the active set when the
   working-set rounds do not settle).
-* ``"barrier"``: the interior-point iterations only.
+* ``"barrier"``: the interior-point phase without the crossover (whatever ``crossover_mu``);
+  a failed line search hands over to the active-set phase as in ``"auto"`` (its infeasibility
+  test).
 
 All phases share one fixed-pattern KKT matrix and its MUMPS factorisation
 (:mod:`solvers.sqp.kkt`, :mod:`solvers.sqp.mumps`), the CasADi evaluations
@@ -175,8 +177,6 @@ def _drive(ctx) -> tuple[str, str, str]:
                     warm = False
                     p = ctx.point(ctx.x, ctx.lam_g, ctx.lam_x)
                     continue
-                if mode != "auto":
-                    raise
                 # no step the filter accepts (IPOPT would restore feasibility): the active-set
                 # phase, with its least-squares relaxation and infeasibility test, from the last
                 # iterate
