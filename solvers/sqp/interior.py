@@ -196,8 +196,9 @@ class Barrier:
         """All products slack x multiplier."""
         return self.slack() * self.z
 
-    def max_complementarity(self) -> float:
-        return float(self.complementarity().max(initial=0.0))
+    def gap(self) -> float:
+        """The duality gap ``sum(s z)``: about the barrier's bias of the objective."""
+        return float(self.complementarity().sum())
 
     # -- optimality ------------------------------------------------------------------------
     def dual_residuals(self, grad, JTy):
@@ -316,8 +317,9 @@ class InteriorPhase:
         else:
             bar = Barrier(ctx.lbx, ctx.ubx, ctx.lbg, ctx.ubg, p0.x, p0.g, p0.lam_g, float(o["mu_init"]))
         self.bar = bar
-        # the barrier's bias of the objective is about (number of bounds) x mu: the solve ends at
-        # mu <= tol / 1000 (robot-arm, 8000 bounds: 2.9e-6 relative at mu = 2.5e-9)
+        # the barrier's bias of the objective is about the duality gap sum(s z), (number of
+        # bounds) x mu (robot-arm, 8000 bounds: 2.9e-6 relative at mu = 2.5e-9): the solve ends
+        # at KKT error <= tol once the gap is below 1e-7 |f| (or mu at its floor tol / 1000)
         mu_min = mu_final = tol * 1e-3
         x, s = bar.x, bar.s
         free_x = ~bar.fixed
@@ -339,7 +341,7 @@ class InteriorPhase:
         while True:
             ctx.x, ctx.lam_g, ctx.lam_x = bar.x, bar.lam_g(), bar.lam_x(grad, JTy)
             self.last = (err, stat, prim, comp)
-            if err <= tol and (bar.mu <= mu_final or bar.max_complementarity() <= mu_final):
+            if err <= tol and (bar.mu <= mu_final or bar.gap() <= 1e-7 * max(1.0, abs(f))):
                 return "optimal", "converged", f"KKT error {err:.2e} <= tol {tol:g}"
             if ctx.it >= int(o["max_iter"]):
                 return "max_iterations", "max_iter", f"iteration limit {o['max_iter']} reached (KKT error {err:.2e})"
