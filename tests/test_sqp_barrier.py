@@ -110,3 +110,33 @@ def test_infeasibility_is_detected_from_the_interior_point_start():
 def test_through_the_front_end():
     s = ocp.solve("brachistochrone", solver="sqp", bounds="barrier")
     assert s.status == "optimal"
+
+
+def test_prepared_session_builds_the_evaluator_and_the_kkt_pattern_once(monkeypatch):
+    """``Sqp().prepare(nlp)``: re-solves of NLPs of the same structure (``with_values``) reuse the
+    CasADi functions and the KKT pattern with MUMPS' analysis, and give a fresh solve's result."""
+    import solvers.sqp.context as context
+
+    _, nlp = library_nlp("brachistochrone")
+    built = {"ev": 0, "kkt": 0}
+    ev_init, kkt_init = context.Evaluator.__init__, context.KKT.__init__
+
+    def count_ev(self, *a, **k):
+        built["ev"] += 1
+        ev_init(self, *a, **k)
+
+    def count_kkt(self, *a, **k):
+        built["kkt"] += 1
+        kkt_init(self, *a, **k)
+
+    monkeypatch.setattr(context.Evaluator, "__init__", count_ev)
+    monkeypatch.setattr(context.KKT, "__init__", count_kkt)
+    session = Sqp().prepare(nlp)
+    first = session.solve(nlp)
+    moved = nlp.with_values(x0=first.x, lam_g0=first.lam_g, lam_x0=first.lam_x)
+    again = session.solve(moved)
+    fresh = Sqp().solve(nlp)
+    assert first.status == again.status == fresh.status == "optimal"
+    assert built == {"ev": 2, "kkt": 2}           # the session's once, the fresh solve's once
+    assert again.iterations == 0                    # a warm start at the KKT point
+    assert first.f == pytest.approx(fresh.f, rel=1e-12)

@@ -102,7 +102,8 @@ class ActiveSetPhase:
             return None, flag, 0, qp
         if ctx.osqp is None:
             ev = ctx.ev
-            ctx.osqp = OsqpStep(ctx.n, ctx.m, ev.h_rows, ev.h_cols, ev.j_rows, ev.j_cols, int(o["qp_max_iter"]))
+            ctx.osqp = ctx.built["osqp"] = OsqpStep(ctx.n, ctx.m, ev.h_rows, ev.h_cols, ev.j_rows, ev.j_cols,
+                                                    int(o["qp_max_iter"]))
         osqp = ctx.osqp
         d_ws = self.osqp_prev[0] if step is None else step.d
         y_ws = self.osqp_prev[1] if step is None else np.concatenate([step.y, step.z])

@@ -58,7 +58,7 @@ def _row_scaling(jv, j_rows, m, gmax):
 class Context:
     """Set-up and shared state of one solve (see the module docstring)."""
 
-    def __init__(self, backend, nlp: NLP, progress, t_start: float):
+    def __init__(self, backend, nlp: NLP, progress, t_start: float, built: dict | None = None):
         o = self.o = backend.options
         self.backend, self.nlp, self.progress, self.t_start = backend, nlp, progress, t_start
         self.n, self.m = nlp.n, nlp.m
@@ -76,12 +76,18 @@ class Context:
         self.ev: Evaluator | None = None
         self.kkt: KKT | None = None
         self.osqp = None
+        # what a prepared session built for this structure before (evaluator, KKT, OSQP)
+        self.built = {} if built is None else built
 
     def setup(self) -> Point:
         """Evaluator, row scaling, KKT pattern; the start point evaluated."""
         o, n, m = self.o, self.n, self.m
         nlp = self.nlp
-        ev = self.ev = Evaluator(nlp, bool(o["expand"]))
+        ev = self.built.get("ev")
+        if ev is None:
+            ev = self.built["ev"] = Evaluator(nlp, bool(o["expand"]))
+        ev.set_row_scaling(None)
+        self.ev = ev
         lam_g = np.zeros(m) if nlp.lam_g0 is None else np.asarray(nlp.lam_g0, float).copy()
         lam_x = np.zeros(n) if nlp.lam_x0 is None else np.asarray(nlp.lam_x0, float).copy()
         x = self.x
@@ -96,7 +102,13 @@ class Context:
             self.lbg, self.ubg, g = self.lbg * sg, self.ubg * sg, g * sg
             jv = jv * sg[ev.j_rows]
             lam_g = lam_g / sg
-        self.kkt = KKT(n, m, ev.h_rows, ev.h_cols, ev.j_rows, ev.j_cols)
+        kkt = self.built.get("kkt")
+        if kkt is None:
+            kkt = self.built["kkt"] = KKT(n, m, ev.h_rows, ev.h_cols, ev.j_rows, ev.j_cols)
+        else:
+            kkt.reset()          # the pattern and MUMPS' analysis stay, the solve's state goes
+        self.kkt = kkt
+        self.osqp = self.built.get("osqp")
         self.wss = WorkingSetSolver(self.kkt)
         self.lam_g, self.lam_x = lam_g, lam_x
         return Point(x, lam_g, lam_x, f, g, grad, jv, hv)

@@ -126,6 +126,14 @@ class KKT:
         self.factorizations = 0
         self._free = None
 
+    def reset(self) -> None:
+        """Forget a solve's state (inertia memory, counters); the pattern and the analysis stay."""
+        self.inertia = InertiaState()
+        self.delta = self.delta_c = self.shift = self.residual = 0.0
+        self.factorizations = 0
+        self._masks = None
+        self._K_stale = True
+
     # -- products with the pieces -----------------------------------------------------------
     def hess_times(self, hv: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``H v`` for the upper-triangle values ``hv`` (the full symmetric H)."""

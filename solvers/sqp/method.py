@@ -122,11 +122,16 @@ class Sqp(Backend):
                     f"solver 'sqp': option {key}={self.options[key]!r} is not one of "
                     f"{', '.join(repr(a) for a in allowed)}")
 
-    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+    def prepare(self, nlp: NLP) -> "SqpSession":
+        """The evaluator, the KKT pattern with MUMPS' analysis and OSQP built once for NLPs of
+        ``nlp``'s structure (:func:`ocp.prepare`'s re-solves; :class:`SqpSession`)."""
+        return SqpSession(self, nlp)
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None, _built: dict | None = None) -> NLPResult:
         from .context import Context
 
         t_start = time.perf_counter()
-        ctx = Context(self, nlp, progress, t_start)
+        ctx = Context(self, nlp, progress, t_start, _built)
         try:
             with _single_threaded_blas():
                 status, native, message = _drive(ctx)
@@ -134,6 +139,26 @@ class Sqp(Backend):
             status, native, message = "interrupted", "interrupted", "interrupted by the user"
         ctx.log.append(f"status {status}: {message}")
         return ctx.result(status, message, native)
+
+
+class SqpSession:
+    """A prepared ``sqp`` (the backend capability ``prepare(nlp)``, :class:`solvers.base.Session`):
+    every :meth:`solve` takes an NLP of the same structure (:meth:`ocp.nlp.NLP.with_values`) and
+    reuses the CasADi functions, the KKT matrix's pattern and MUMPS' analysis, and OSQP's set-up
+    of the first solve."""
+
+    def __init__(self, backend: Sqp, nlp: NLP):
+        self.backend = backend
+        self.nlp = nlp
+        self.built: dict = {}
+
+    def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
+        if nlp is not self.nlp and not self.nlp.same_structure(nlp):
+            from ocp.errors import SolverError
+
+            raise SolverError("solver 'sqp': this session was prepared for another NLP structure; "
+                              "prepare a new one (ocp.prepare) for it")
+        return self.backend.solve(nlp, progress, _built=self.built)
 
 
 def _drive(ctx) -> tuple[str, str, str]:
