@@ -18,10 +18,14 @@ import time
 import warnings
 from typing import Any, Sequence
 
+#: The ``--json`` keys (a contract: extended, never renamed).  ``max_path_violation`` and
+#: ``max_bound_violation`` are the dense-grid figures of :func:`ocp.verify.verify_solution`
+#: (path constraints / state and control bounds between the nodes, in their own units);
+#: ``wall_time_s`` includes the verification (``verify_time_s``).
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
              "final_time", "terminal_error", "max_path_violation", "propagation_error",
              "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints",
-             "intervals", "mesh")
+             "intervals", "mesh", "max_bound_violation", "verify_time_s")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -107,6 +111,11 @@ class _Live:
                 f"[{time.perf_counter() - self.t0:.1f} s]"
             )
 
+    def phase(self, text: str) -> None:
+        """Show a stage after the iterations (e.g. "verifying")."""
+        if self.status is not None:
+            self.status.update(f"{text} ...  [{time.perf_counter() - self.t0:.1f} s]")
+
     def close(self):
         if self.status is not None:
             self.status.__exit__(None, None, None)
@@ -164,7 +173,9 @@ def cmd_solve(args) -> int:
         sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
                     intervals=args.intervals, solver=args.solver, options=opts,
                     transforms=args.transform or None, progress=live if live.enabled else None,
-                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter)
+                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter, verify=False)
+        live.phase("verifying")
+        sol._verify_counted()          # part of wall_time_s
     finally:
         live.close()
     summary = sol.summary()

@@ -15,7 +15,12 @@ Two parts:
       e_ij = |Xhat_i(s_j) - X_i(s_j)| / (1 + max_j |X_i(s_j)|),     e_k = max_ij e_ij.
 
   It uses only the solution's segments (state and control polynomials), so it
-  works for every pseudospectral transcription (LG, LGR, ...).
+  works for every pseudospectral transcription (LG, LGR, ...).  The estimate
+  is ``max(e_k, v_k)`` with ``v_k`` the largest violation of the path
+  constraints and bounds on a dense grid of the interval's polynomials, each
+  divided by the scale of its NLP row (:func:`ocp.verify.interval_violations`):
+  "tolerance met" means the dynamics *and* the constraints between the nodes
+  are within ``eps``.
 
 * :func:`solve_refined` -- the ph loop of Patterson, Hager & Rao (2015), "A ph
   mesh refinement method for optimal control", Optimal Control Applications and
@@ -188,8 +193,16 @@ def _segment_values(times, values, tt, a, b):
     return interpolation_matrix(xs, ys) @ values
 
 
-def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
-    """Relative state error of each mesh interval of ``sol`` (see the module docstring).
+def interval_errors(sol, model=None, extra_points: int = 1, constraints: bool = True) -> np.ndarray:
+    """Error estimate of each mesh interval of ``sol`` (see the module docstring).
+
+    The larger of the relative state (dynamics) error and, with ``constraints``,
+    the largest violation of the path constraints and bounds between the nodes
+    (:func:`ocp.verify.interval_violations`: the dense grid of the interpolants,
+    each violation divided by the scale of its NLP row).  So an interval meets
+    the tolerance only when its dynamics are consistent *and* its polynomials
+    keep the constraints between the nodes; one that violates them is split or
+    raised in degree like one with a large dynamics error.
 
     Parameters
     ----------
@@ -200,6 +213,9 @@ def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
     extra_points : int
         The estimate uses ``N_k + extra_points`` LGR points on an interval with
         ``N_k`` collocation points.
+    constraints : bool
+        Include the between-node constraint violation (default True); False gives
+        the dynamics error alone.
 
     Returns
     -------
@@ -238,6 +254,10 @@ def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
         denom = 1.0 + np.abs(X).max(axis=0)
         e = np.abs(Xhat - X[1:]) / denom[None, :]
         errors[k] = float(e.max()) if e.size else 0.0
+    if constraints:
+        from .verify import interval_violations
+
+        errors = np.maximum(errors, interval_violations(sol, model))
     return errors
 
 
@@ -673,5 +693,5 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     finish_refined(sol, errors, pm.history, converged, stop_reason, opts, time.perf_counter() - t_start,
                    user_problem.name)
     if verify and sol.success:
-        sol.verify()
+        sol._verify_counted()          # its time is part of wall_time_s
     return sol

@@ -254,7 +254,14 @@ class Solution:
 
     # -- checks ---------------------------------------------------------------------------
     def verify(self, rtol: float = 1e-9, atol: float = 1e-9, refresh: bool = False) -> dict[str, Any]:
-        """A-posteriori check (see :func:`ocp.verify.verify_solution`); cached."""
+        """A-posteriori check (see :func:`ocp.verify.verify_solution`); cached.
+
+        Path constraints and bounds are checked on a dense grid of the interpolants
+        (``max_path_violation``, ``max_bound_violation``, with the time and label of
+        the worst one); the node-only figures are ``max_path_violation_nodes``,
+        ``max_bound_violation_nodes`` and ``max_node_violation``.  Its time is
+        ``stats["verify_time_s"]``.
+        """
         if self.verification is not None and not refresh:
             return self.verification
         if self._model is None:
@@ -262,10 +269,20 @@ class Solution:
                 "this solution is not linked to its problem (loaded from a file?); "
                 "call sol.attach(ocp.compile_problem(problem)) first"
             )
+        import time
+
         from .verify import verify_solution
 
+        t_start = time.perf_counter()
         self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol)
+        self.stats["verify_time_s"] = time.perf_counter() - t_start
         return self.verification
+
+    def _verify_counted(self) -> dict[str, Any]:
+        """:meth:`verify` on behalf of a solve: its time is added to ``stats["wall_time_s"]``."""
+        v = self.verify(refresh=True)
+        self.stats["wall_time_s"] = float(self.stats.get("wall_time_s", 0.0)) + self.stats["verify_time_s"]
+        return v
 
     def hamiltonian(self) -> np.ndarray | None:
         """The Hamiltonian L + lambda^T f at the collocation points (None without costates).
@@ -346,6 +363,9 @@ def summary_record(sol) -> dict[str, Any]:
         # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
         "intervals": st.get("intervals"),
         "mesh": st.get("mesh"),
+        # the bounds between the nodes (dense grid) and the verification's share of wall_time_s
+        "max_bound_violation": _num(v.get("max_bound_violation", math.nan)),
+        "verify_time_s": _num(st.get("verify_time_s", math.nan)),
     }
 
 

@@ -42,7 +42,10 @@ def test_bryson_denham_state_constrained():
     assert sol.success
     assert sol.objective == pytest.approx(4.0, rel=1e-6)
     assert sol.states["x"].max() <= 1 / 9 + 1e-8
-    assert sol.verify()["max_path_violation"] < 1e-7
+    v = sol.verify()
+    assert v["max_bound_violation_nodes"] < 1e-8
+    # between the nodes the 12 x 8 mesh keeps x <= 1/9 too, up to 6.0e-9 (measured)
+    assert v["max_bound_violation"] < 1e-7 and v["max_path_violation"] == 0.0
 
 
 def test_bryson_denham_single_interval_converges_algebraically():

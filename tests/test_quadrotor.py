@@ -19,7 +19,12 @@ def test_condition_i_lg30_ipopt(cond1):
     assert s.success and s.status == "optimal"
     v = s.verify()
     assert v["terminal_error"] <= 1e-6
-    assert v["max_path_violation"] <= 1e-6
+    assert v["max_node_violation"] <= 1e-6          # the bounds hold at the nodes
+    # ... but not between them: the degree-30 polynomials overshoot the rate and speed bounds
+    # (measured: q down to -2.736 rad/s at t = 9.89 s against |q| <= 1.7, vz up to 10.37 m/s)
+    assert v["max_bound_violation"] > 0.5 and v["max_bound_violation_label"] == "q >= -1.7"
+    assert 9.5 < v["max_bound_violation_time"] < 10.3
+    assert v["bound_violations"]["vz"]["max"] > 0.1 and v["bound_violations"]["vz"]["side"] == "upper"
     # the minimum time with omega_max = 750 rad/s (docs/quadrotor.md); also checked against the
     # independent hand-written transcription in benchmarks/quadrotor_compare.py
     assert s.final_time == pytest.approx(12.5507, rel=1e-4)

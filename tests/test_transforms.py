@@ -234,7 +234,9 @@ def test_time_normalisation_maps_path_constraints():
     assert sol.tf == pytest.approx(ref.tf, rel=1e-8)
     assert sol.objective == pytest.approx(ref.objective, rel=1e-9)
     np.testing.assert_allclose(sol.state_values, ref.state_values, atol=1e-7)
-    assert sol.verify()["max_path_violation"] < 1e-7
+    assert sol.verify()["max_path_violation_nodes"] < 1e-7      # enforced at the nodes
+    # between the nodes the transformed and the direct solution cut the constraint alike
+    assert sol.verify()["max_path_violation"] == pytest.approx(ref.verify()["max_path_violation"], rel=1e-4)
 
 
 def test_cli_unknown_transform_is_a_one_line_error(capsys):
