@@ -6,21 +6,26 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test docs paper bench bench-full peers venv clean
 
-# The example plugins are real, separately packaged distributions: the tests discover them
-# through their entry points (tests/test_plugins.py), exactly as a user's install would.
-PLUGINS := examples/plugin-example examples/plugin-broken
+# The example plugin is a real, separately packaged distribution: the tests discover it through
+# its entry points (tests/test_plugins.py), exactly as a user's install would.  The deliberately
+# broken one (examples/plugin-broken) is never installed here -- every `ocp` command would warn
+# about it -- tests/test_plugins.py pip-installs it into build/test-plugins/ for its own use.
+PLUGINS := examples/plugin-example
 
 $(STAMP): pyproject.toml $(addsuffix /pyproject.toml,$(PLUGINS))
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev,docs,barrier]'
 	$(PY) -m pip install -q $(addprefix -e ,$(PLUGINS))
+	$(PY) -m pip uninstall -y -q ocpkit-plugin-broken 2>/dev/null || true   # from an older Makefile
 	touch $(STAMP)
 
 venv: $(STAMP)
 
+# The paper's case (LG, 30 nodes, IPOPT) and the same problem refined, verified, side by side
+# (ocp/demo.py); figures in out/paper/ and out/refined/, summaries in out/demo.json.
 demo: $(STAMP)
-	$(VENV)/bin/ocp solve quadrotor --transcription lg --nodes 30 --solver ipopt --plot out --json out/quadrotor.json
+	$(VENV)/bin/ocp demo --out out
 
 test: $(STAMP)
 	$(PY) -m pytest -q

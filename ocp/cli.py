@@ -1,8 +1,9 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]`` and
-``ocp bench ...`` (benchmark sweeps, see :mod:`ocp.bench.command`).
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]``,
+``ocp demo [--out DIR]`` (:mod:`ocp.demo`) and ``ocp bench ...`` (benchmark sweeps, see
+:mod:`ocp.bench.command`).
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -56,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
+    d = sub.add_parser("demo", help="the seed paper's quadrotor as the paper solves it, then refined and verified")
+    d.add_argument("--out", default="out", metavar="DIR", help="figures and demo.json go here (default out)")
+    d.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     ls.add_argument("--json", action="store_true",
                     help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
@@ -215,6 +219,18 @@ def cmd_solve(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    """`ocp demo` (`make demo`): see :mod:`ocp.demo`."""
+    from . import demo
+
+    live = _Live(not args.quiet)
+    try:
+        res = demo.run(args.out, live=live, plugin_warnings=getattr(args, "plugin_warnings", None))
+    finally:
+        live.close()
+    return 0 if res["paper"].success and res["refined"].success else 1
+
+
 def cmd_list(args) -> int:
     from . import registry
 
@@ -260,6 +276,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
             if args.command == "solve":
                 return cmd_solve(args)
+            if args.command == "demo":
+                return cmd_demo(args)
             if args.command == "bench":
                 from .bench.command import cmd_bench
 

@@ -86,6 +86,14 @@ def _groups(sol) -> dict[str, list[str]]:
     return {k: [n for n in v if n in sol.state_names] for k, v in groups.items()}
 
 
+def solution_title(sol) -> str:
+    """Problem, method and objective; a solve that did not succeed says so, with its status."""
+    title = f"{sol.problem_name} - {sol.transcription}/{sol.solver}, J = {sol.objective:.6g}"
+    if not sol.success:
+        title += f" - NOT SOLVED: status {sol.status}"
+    return title
+
+
 def plot_solution(sol, directory=None) -> Figures:
     """The figures of ``sol``; with ``directory`` also written there as PNG files.
 
@@ -106,7 +114,7 @@ def plot_solution(sol, directory=None) -> Figures:
     units = _units(sol)
     tt = np.linspace(sol.t0, sol.tf, 400)
     dense = sol.interpolate(tt)
-    title = f"{sol.problem_name} - {sol.transcription}/{sol.solver}, J = {sol.objective:.6g}"
+    title = solution_title(sol)
 
     def panel(names, values_nodes, values_dense, fname, heading, t_nodes):
         n = len(names)

@@ -2,19 +2,26 @@
 
 ``make test`` installs ``examples/plugin-example`` (a Chebyshev-Gauss
 transcription, a SciPy trust-constr backend, a brachistochrone problem and an
-objective-scaling transform) and ``examples/plugin-broken`` (an entry point
-that fails to import, a name that clashes with the built-in ``lg``, and
-plugins that break the contract) into the environment.  These tests find them
-through ``importlib.metadata`` entry points, as ocpkit does; nothing is
-mocked.  When the packages are not installed the tests fail and say to run
-``make test``.
+objective-scaling transform) into the environment.  ``examples/plugin-broken``
+(an entry point that fails to import, a name that clashes with the built-in
+``lg``, and plugins that break the contract) is never installed into the
+environment -- every ``ocp`` command there would warn about it -- but by these
+tests, with pip, into a target directory of its own (``build/test-plugins/``,
+reused while the package's files are unchanged) that this module puts on
+``sys.path`` (and on the ``PYTHONPATH`` of the CLI subprocesses it starts) and
+takes off again.  These tests find both through ``importlib.metadata`` entry
+points, as ocpkit does; nothing is mocked.  When the example package is not
+installed the tests fail and say to run ``make test``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import warnings
@@ -35,25 +42,74 @@ BROKEN = "ocpkit-plugin-broken"
 TF_STAR = 0.8247591431566
 
 
+BROKEN_SOURCE = ROOT / "examples" / "plugin-broken"
+#: the CLI subprocesses see the broken package through this (set by ``broken_package``)
+EXTRA_PATH: list[str] = []
+
+
 def _distribution(name: str) -> metadata.Distribution:
     try:
         return metadata.distribution(name)
     except metadata.PackageNotFoundError:
         pytest.fail(
             f"the plugin package {name!r} is not installed in this environment ({sys.executable}); "
-            "run `make test` (it pip-installs examples/plugin-example and examples/plugin-broken)",
+            "run `make test` (it pip-installs examples/plugin-example)",
             pytrace=False,
         )
 
 
+def _install_broken_package() -> Path:
+    """pip-install examples/plugin-broken into build/test-plugins/<hash of its files>/."""
+    digest = hashlib.sha1()
+    for f in sorted(p for p in BROKEN_SOURCE.rglob("*") if p.is_file() and "egg-info" not in str(p)
+                    and "__pycache__" not in str(p)):
+        digest.update(str(f.relative_to(BROKEN_SOURCE)).encode() + f.read_bytes())
+    target = ROOT / "build" / "test-plugins" / digest.hexdigest()[:12]
+    if (target / "ocpkit_plugin_broken").is_dir() and list(target.glob("ocpkit_plugin_broken-*.dist-info")):
+        return target
+    errors = []
+    # offline first (setuptools and wheel of the environment, the `dev` extra), then pip's
+    # isolated build (fetches the build requirements)
+    for flags in (["--no-build-isolation"], []):
+        tmp = target.with_name(target.name + f".tmp{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", *flags,
+                            "--target", str(tmp), str(BROKEN_SOURCE)], capture_output=True, text=True,
+                           timeout=600)
+        if r.returncode == 0:
+            shutil.rmtree(target, ignore_errors=True)
+            tmp.rename(target)
+            return target
+        shutil.rmtree(tmp, ignore_errors=True)
+        errors.append(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"exit {r.returncode}")
+    pytest.fail(f"cannot pip-install {BROKEN_SOURCE} into {target}: {'; '.join(errors)}", pytrace=False)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def broken_package():
+    """The broken example package on sys.path for this module only (see the module docstring)."""
+    target = str(_install_broken_package())
+    sys.path.insert(0, target)
+    EXTRA_PATH[:] = [target]
+    importlib.invalidate_caches()
+    registry.refresh()
+    yield target
+    sys.path.remove(target)
+    EXTRA_PATH.clear()
+    for mod in [m for m in sys.modules if m == "ocpkit_plugin_broken" or m.startswith("ocpkit_plugin_broken.")]:
+        del sys.modules[mod]
+    importlib.invalidate_caches()
+    registry.refresh()
+
+
 @pytest.fixture(autouse=True)
-def installed():
-    """Every test here needs both packages installed (fails, never skips)."""
+def installed(broken_package):
+    """Every test here needs both packages (fails, never skips)."""
     return _distribution(EXAMPLE), _distribution(BROKEN)
 
 
 @pytest.fixture(scope="module", autouse=True)
-def quiet_discovery():
+def quiet_discovery(broken_package):
     """Discover once without the broken package's warnings; the tests that check them refresh."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -78,7 +134,7 @@ def fresh_registry():
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = os.pathsep.join([*EXTRA_PATH, str(ROOT), env.get("PYTHONPATH", "")])
     return subprocess.run([sys.executable, "-m", "ocp.cli", *args], capture_output=True, text=True,
                           env=env, cwd=ROOT, timeout=120)
 
