@@ -16,8 +16,10 @@ LG 30 nodes): one warm-up round, then ``--repeat`` rounds of
   of a problem pays) and *warm* (kept: the next solves of the same problem and mesh size).
 
 Each time is the fastest of the rounds; the ratios are verify / solve of the same run.  The
-last column compares the two propagation errors (the same check, two integrators):
-``|after - before| / max(before, 1e-12)``.  Numbers are measured, never edited by hand.
+last columns compare the two propagation errors (the same check, two integrators) and the
+propagated final states of both against a reference: DOP853 at 1e-12 under each interval's own
+clipped control polynomial (relative like the propagation error).  Numbers are measured, never
+edited by hand.
 """
 
 from __future__ import annotations
@@ -66,6 +68,35 @@ def cases(only):
             yield n, f"{dm.transcription.upper()} {k} x {dm.nodes}", {}
 
 
+def reference_final_state(sol, tol: float = 1e-12):
+    """DOP853 at ``tol`` under each interval's own clipped control polynomial (no ambiguity at
+    the interval boundaries): the reference for the propagation of both versions."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    from transcriptions.nodes import interpolation_matrix
+
+    m, P = sol.model, sol.parameter_values
+    x = sol.state_values[0].astype(float).copy()
+    for seg in sol.segments:
+        a, b = seg.t_start, seg.t_end
+        if not b > a:
+            continue
+        xs = 2 * (np.asarray(seg.control_times) - a) / (b - a) - 1
+
+        def rhs(t, y, xs=xs, seg=seg, a=a, b=b):
+            if m.nu and len(xs) > 1:
+                u = (interpolation_matrix(xs, np.array([2 * (t - a) / (b - a) - 1])) @ seg.control_values).ravel()
+            elif m.nu:
+                u = seg.control_values[0]
+            else:
+                u = np.zeros(0)
+            return np.asarray(m.dynamics(y, np.clip(u, sol.u_lo, sol.u_up), t, P), float).ravel()
+
+        x = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=tol, atol=tol).y[:, -1]
+    return x
+
+
 def measure(name, kwargs, before, repeat):
     best = {"solve": math.inf, "before": math.inf, "cold": math.inf, "warm": math.inf,
             "grid": math.inf, "prop": math.inf}
@@ -89,8 +120,18 @@ def measure(name, kwargs, before, repeat):
         for k, v in (("solve", t_solve), ("before", t_before), ("cold", t_cold), ("warm", t_warm),
                      ("grid", va["grid_time_s"]), ("prop", va["propagation_time_s"])):
             best[k] = min(best[k], v)
-        last = {"status": sol.status, "vb": vb, "va": va}
+        last = {"status": sol.status, "vb": vb, "va": va, "sol": sol}
     return best, last
+
+
+def deviation(sol, v, ref):
+    """max_i |x_i - x_ref_i| / max(1, max_t |x_i|) of a verification's propagated final state."""
+    import numpy as np
+
+    if "propagated_final_state" not in v:
+        return math.inf
+    x = np.array([v["propagated_final_state"][n] for n in sol.state_names])
+    return float(np.max(np.abs(x - ref) / np.maximum(1.0, np.abs(sol.state_values).max(axis=0))))
 
 
 def main(argv=None) -> int:
@@ -106,17 +147,21 @@ def main(argv=None) -> int:
     print()
     print("| problem | method | status | solve [s] | before: verify [s] | before / solve | "
           "after, cold: verify [s] (grid + propagation) | after cold / solve | after, warm [s] | "
-          "after warm / solve | propagation error before -> after |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "after warm / solve | propagation error before -> after | propagated state vs DOP853 1e-12: "
+          "before, after |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     worst_cold = worst_warm = 0.0
     for name, method, kwargs in cases(args.only):
         b, last = measure(name, kwargs, before, args.repeat)
         pb, pa = last["vb"]["propagation_error"], last["va"]["propagation_error"]
+        ref = reference_final_state(last["sol"])
+        dev_b, dev_a = deviation(last["sol"], last["vb"], ref), deviation(last["sol"], last["va"], ref)
         rc, rw = b["cold"] / b["solve"], b["warm"] / b["solve"]
         worst_cold, worst_warm = max(worst_cold, rc), max(worst_warm, rw)
         print(f"| {name} | {method} | {last['status']} | {b['solve']:.3f} | {b['before']:.3f} | "
               f"{b['before'] / b['solve']:.2f} | {b['cold']:.4f} ({b['grid']:.4f} + {b['prop']:.4f}) | "
-              f"{rc:.2f} | {b['warm']:.4f} | {rw:.2f} | {pb:.3g} -> {pa:.3g} |", flush=True)
+              f"{rc:.2f} | {b['warm']:.4f} | {rw:.2f} | {pb:.3g} -> {pa:.3g} | "
+              f"{dev_b:.1e}, {dev_a:.1e} |", flush=True)
     print()
     print(f"largest ratio after: cold {worst_cold:.2f}, warm {worst_warm:.2f}; "
           f"load average {os.getloadavg()[0]:.1f} at the end")

@@ -52,7 +52,7 @@ def test_refinement_to_1e6_keeps_the_clearance():
     sol = ocp.solve(LaneChange(), mesh_tolerance=1e-6)
     assert sol.success and sol.stats["mesh_converged"], sol.stats["mesh_stop_reason"]
     d, _ = clearance(sol, points=200001)
-    assert d >= RADIUS - 1e-4                                      # measured 1.9999996 m
+    assert d >= RADIUS - 1e-4                                      # measured 1.9999995 m
     v = sol.verify()
     assert v["max_path_violation"] < 1e-5                          # in m^2: 4 r delta
     # the mesh was refined where the path passes the obstacle (10 -> 19 intervals)
