@@ -60,6 +60,7 @@ nav:
   - Writing and re-solving problems: writing-problems.md
   - Concepts: concepts.md
   - Architecture: architecture.md
+  - Verification between the nodes: verification.md
   - The quadrotor: quadrotor.md
   - Transcriptions:
       - Overview and measurements: transcriptions.md

@@ -142,8 +142,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     before = load_before(args.before)
-    print(f"# verification cost: {platform.node()}, python {platform.python_version()}, "
-          f"load average {os.getloadavg()[0]:.1f} at the start, {args.repeat} rounds, before = {args.before}")
+    print(f"Measured by `benchmarks/verification_cost.py` on {platform.node()} (python "
+          f"{platform.python_version()}), load average {os.getloadavg()[0]:.1f} at the start, {args.repeat} rounds, "
+          f"before = {args.before}.")
     print()
     print("| problem | method | status | solve [s] | before: verify [s] | before / solve | "
           "after, cold: verify [s] (grid + propagation) | after cold / solve | after, warm [s] | "

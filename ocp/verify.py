@@ -185,16 +185,34 @@ def dense_grid(sol, model, points_per_gap: int = POINTS_PER_GAP) -> DenseGrid:
     return DenseGrid(t, kk, X, U, _path_values(model, X, U, t, P), P)
 
 
-def _values_at(sol, k: int, tt: np.ndarray):
-    """States (n, nx) and clipped controls (n, nu) of segment ``k`` at the times ``tt``."""
+def _values_at(sol, k: int, tt: np.ndarray, cache: dict | None = None, controls: bool = True):
+    """States (n, nx) and clipped controls (n, nu) of segment ``k`` at the times ``tt``.
+
+    ``cache`` keeps each segment's local support points and barycentric weights between calls.
+    """
+    from transcriptions.nodes import barycentric_weights, interpolation_matrix
+
     seg = sol.segments[k]
     a, b = float(seg.t_start), float(seg.t_end)
+    cache = {} if cache is None else cache
+    if k not in cache:
+        xs = _local(seg.state_times, a, b - a)
+        xc = _local(seg.control_times, a, b - a)
+        cache[k] = (xs, barycentric_weights(xs) if len(xs) > 1 else None,
+                    xc, barycentric_weights(xc) if len(xc) > 1 else None)
+    xs, ws, xc, wc = cache[k]
     y = _local(tt, a, b - a)
-    x = _segment_matrix(_local(seg.state_times, a, b - a), y) @ np.asarray(seg.state_values, float)
+
+    def interp(x, w, values):
+        values = np.asarray(values, float)
+        if len(x) == 1:
+            return np.repeat(values[:1], len(y), axis=0)
+        return interpolation_matrix(x, y, w) @ values
+
+    x = interp(xs, ws, seg.state_values)
     nu = len(sol.control_names)
-    if nu and len(seg.control_times):
-        u = _segment_matrix(_local(seg.control_times, a, b - a), y) @ np.asarray(seg.control_values, float)
-        u = np.clip(u, sol.u_lo, sol.u_up)
+    if controls and nu and len(xc):
+        u = np.clip(interp(xc, wc, seg.control_values), sol.u_lo, sol.u_up)
     else:
         u = np.zeros((len(y), nu))
     return x, u
@@ -246,30 +264,47 @@ def _peaks(grid: DenseGrid, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tv, yv
 
 
-def _refine_max(fun, grid: DenseGrid, j: int) -> tuple[float, float]:
-    """Maximise the vectorised ``fun(k, times)`` between the neighbours of grid sample ``j``
-    (same interval): :data:`REFINE_POINTS` samples, then the vertex of the parabola through
-    the best three."""
-    k = int(grid.interval[j])
-    lo_j = j - 1 if j > 0 and grid.interval[j - 1] == k else j
-    hi_j = j + 1 if j + 1 < grid.n and grid.interval[j + 1] == k else j
-    best_t, best = float(grid.t[j]), float(fun(k, grid.t[j:j + 1])[0])
-    if hi_j == lo_j or not math.isfinite(best):
-        return best_t, best
-    ts = np.linspace(float(grid.t[lo_j]), float(grid.t[hi_j]), REFINE_POINTS)
-    vs = fun(k, ts)
-    i = int(np.argmax(vs))
-    cand_t, cand_v = [float(ts[i])], [float(vs[i])]
-    if 0 < i < len(ts) - 1 and np.all(np.isfinite(vs[i - 1:i + 2])):
-        y0, y1, y2 = vs[i - 1], vs[i], vs[i + 1]
-        den = y0 - 2.0 * y1 + y2
-        if den < 0:
-            tv = ts[i] + 0.5 * (y0 - y2) / den * (ts[1] - ts[0])
-            cand_t.append(float(tv)); cand_v.append(float(fun(k, np.array([tv]))[0]))
-    m = int(np.argmax(cand_v))
-    if cand_v[m] > best:
-        return cand_t[m], cand_v[m]
-    return best_t, best
+def _batched(fun, ks: list[int], ts: list[np.ndarray]) -> list[np.ndarray]:
+    """``fun(k, t)`` for several (interval, times) pairs, one call per distinct interval."""
+    out: list[np.ndarray] = [np.zeros(0)] * len(ks)
+    for k in set(ks):
+        idx = [i for i, kk in enumerate(ks) if kk == k]
+        vals = fun(k, np.concatenate([ts[i] for i in idx]))
+        pos = 0
+        for i in idx:
+            out[i] = np.asarray(vals[pos:pos + len(ts[i])], float)
+            pos += len(ts[i])
+    return out
+
+
+def _refine_max(fun, grid: DenseGrid, js) -> tuple[float, float, int]:
+    """Maximise the vectorised ``fun(k, times)`` between the neighbours of the grid samples
+    ``js`` (each within its interval): :data:`REFINE_POINTS` samples each, then the vertex of
+    the parabola through the best three.  Returns the best (time, value, sample)."""
+    ks, spans = [], []
+    for j in js:
+        k = int(grid.interval[j])
+        lo_j = j - 1 if j > 0 and grid.interval[j - 1] == k else j
+        hi_j = j + 1 if j + 1 < grid.n and grid.interval[j + 1] == k else j
+        ks.append(k)
+        spans.append(np.linspace(float(grid.t[lo_j]), float(grid.t[hi_j]), REFINE_POINTS)
+                     if hi_j > lo_j else grid.t[j:j + 1].astype(float))
+    values = _batched(fun, ks, spans)
+    cands = []                      # (time, value, sample, interval)
+    vertex_k, vertex_t, vertex_of = [], [], []
+    for j, k, ts, vs in zip(js, ks, spans, values):
+        i = int(np.argmax(vs))
+        cands.append((float(ts[i]), float(vs[i]), int(j)))
+        if 0 < i < len(ts) - 1 and np.all(np.isfinite(vs[i - 1:i + 2])):
+            y0, y1, y2 = vs[i - 1], vs[i], vs[i + 1]
+            den = y0 - 2.0 * y1 + y2
+            if den < 0:
+                vertex_k.append(k)
+                vertex_t.append(np.array([ts[i] + 0.5 * (y0 - y2) / den * (ts[1] - ts[0])]))
+                vertex_of.append(int(j))
+    for tv, vv, j in zip(vertex_t, _batched(fun, vertex_k, vertex_t), vertex_of):
+        cands.append((float(tv[0]), float(vv[0]), j))
+    return max(cands, key=lambda c: c[1])
 
 
 def _worst_rows(S: np.ndarray, values: np.ndarray, lo: np.ndarray, up: np.ndarray, labels,
@@ -290,20 +325,15 @@ def _worst_rows(S: np.ndarray, values: np.ndarray, lo: np.ndarray, up: np.ndarra
             out[lab] = {"max": 0.0, "t": None, "side": None}
             continue
         cand = cand[np.argsort(-est[cand, r], kind="stable")][:REFINE_CANDIDATES]
-        best_t, best = None, 0.0
-        f = fun_of_row(r)
-        for j in cand:
-            if not math.isfinite(S[j, r]):
-                best_t, best = float(grid.t[j]), math.inf
-                break
-            t_j, v_j = _refine_max(f, grid, int(j))
-            if v_j > best:
-                best_t, best = t_j, v_j
-        if best_t is None:
+        bad = [int(j) for j in cand if not math.isfinite(S[j, r])]
+        if bad:
+            out[lab] = {"max": math.inf, "t": float(grid.t[bad[0]]), "side": None}
+            continue
+        best_t, best, j_best = _refine_max(fun_of_row(r), grid, [int(j) for j in cand])
+        if not best > 0.0:
             out[lab] = {"max": 0.0, "t": None, "side": None}
             continue
-        side = _side(float(values[int(cand[0]), r]), lo[r], up[r]) if math.isfinite(best) else None
-        out[lab] = {"max": float(best), "t": float(best_t), "side": side}
+        out[lab] = {"max": float(best), "t": float(best_t), "side": _side(float(values[j_best, r]), lo[r], up[r])}
     return out
 
 
@@ -315,20 +345,16 @@ def _overall(rows: dict) -> tuple[float, float | None, str | None]:
     return best, t, lab
 
 
-def bound_labels(model) -> list[str]:
-    """Labels of the state and control bound rows (``name`` of each variable)."""
-    return list(model.state_names) + list(model.control_names)
-
-
 def grid_violations(sol, model, grid: DenseGrid) -> dict[str, Any]:
     """The dense-grid keys of :func:`verify_solution` (see the module docstring)."""
     out: dict[str, Any] = {}
+    segments: dict = {}
     # path constraints
     path_rows: dict = {}
     if model.n_path:
         def path_fun(r):
             def f(k, tt):
-                x, u = _values_at(sol, k, tt)
+                x, u = _values_at(sol, k, tt, segments)
                 g = _path_values(model, x, u, np.asarray(tt, float), grid.P)[:, r]
                 return _signed(g, model.path_lo[r], model.path_up[r])
             return f
@@ -340,7 +366,7 @@ def grid_violations(sol, model, grid: DenseGrid) -> dict[str, Any]:
     # state bounds on the grid
     def state_fun(r):
         def f(k, tt):
-            x, _ = _values_at(sol, k, tt)
+            x, _ = _values_at(sol, k, tt, segments, controls=False)
             return _signed(x[:, r], model.x_lo[r], model.x_up[r])
         return f
     S = _signed(grid.X, model.x_lo[None, :], model.x_up[None, :])

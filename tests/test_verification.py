@@ -203,3 +203,34 @@ def test_plot_title_of_a_failed_solve_says_so(tmp_path):
     assert "NOT SOLVED" not in solution_title(ok)
     assert solution_title(failed).endswith("NOT SOLVED: status max_iterations")
     assert failed.plot(tmp_path)                                  # the figures are still written
+
+
+def test_demo_prints_both_cases_and_writes_their_figures(tmp_path, monkeypatch):
+    """`make demo` (ocp demo), on a cheap configuration: both solves verified, side by side."""
+    import io
+    import json
+
+    from rich.console import Console
+
+    from ocp import demo
+
+    monkeypatch.setattr(demo, "PAPER", {"transcription": "lg", "nodes": 12, "solver": "ipopt"})
+    monkeypatch.setattr(demo, "REFINED", {"transcription": "lg", "solver": "ipopt", "mesh_tolerance": 1e-2,
+                                          "max_mesh_iterations": 2, "mesh_options": {"regularization": 1e-2}})
+    buf = io.StringIO()
+    res = demo.run(tmp_path, console=Console(file=buf, width=200))
+    text = buf.getvalue()
+    for word in ("the paper's case", "refined", "final time tf", "propagation error", "bounds between the nodes",
+                 f"{res['paper'].tf:.6f}", f"{res['refined'].tf:.6f}"):
+        assert word in text, word
+    assert "large propagation error" in text                 # the 12-node paper case: about its own problem
+    data = json.loads((tmp_path / "demo.json").read_text())
+    assert set(data) >= {"paper", "refined", "figures"}
+    assert data["paper"]["final_time"] == pytest.approx(res["paper"].tf)
+    assert data["refined"]["max_bound_violation"] == pytest.approx(res["refined"].verification["max_bound_violation"])
+    for case in ("paper", "refined"):
+        names = {p.split("/")[-1] for p in data["figures"][case]}
+        assert {"states.png", "controls.png", "trajectory_3d.png"} <= names
+        assert (tmp_path / case / "states.png").is_file()
+    assert "mesh_history.png" in {p.split("/")[-1] for p in data["figures"]["refined"]}
+    assert res["refined"].stats["verify_time_s"] > 0
