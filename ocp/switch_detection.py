@@ -349,10 +349,6 @@ def _cluster(points: Sequence[float], gap: float) -> list[float]:
     return [float(np.mean(c)) for c in out]
 
 
-#: on an interval led by a constraint violation, no switch cut within this fraction of its ends
-SLIVER = 0.1
-
-
 def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray,
                   infos: Sequence[IntervalInfo], t0: float, tf: float, opts,
                   ph_update, free_set=frozenset(),
@@ -362,10 +358,11 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
     ``boundaries`` in tau ([-1, 1]); ``infos`` from :func:`detect_switches` on the
     solution of this mesh; ``ph_update`` is the ph rule used for smooth intervals.
     ``constraint_led`` marks the intervals whose error is a path/bound violation between
-    the nodes rather than the dynamics (:func:`ocp.mesh_refinement.interval_errors`): on
-    those a detected switch closer than :data:`SLIVER` of the interval to one of its ends
-    is no cut (it would split off a sliver and leave the violation where it is; measured on
-    the quadrotor: one sliver per mesh iteration for 20 iterations).
+    the nodes rather than the dynamics (:func:`ocp.mesh_refinement.interval_errors`): those
+    follow the ph rule.  A cut at a detected switch or control jump does not shrink a bulge
+    of a state polynomial over its bound on a constrained arc; measured on the quadrotor
+    (regularisation 1e-2, eps 1e-6): with the cuts, LG split off one sliver per mesh
+    iteration for 20 iterations and LGR did not reach 1e-6 in 40 mesh iterations.
     Returns the new boundaries, degrees and one action per old interval
     (``keep``, ``p``, ``h``, ``split-at-switch``, ``split-at-jump``, ``merge``, ``lower``).
     """
@@ -388,18 +385,16 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
             nb.append(b); nd.append(n_k); actions.append("keep")
             continue
         cuts: list[float] = []
-        if info.switches:
+        led = constraint_led is not None and bool(constraint_led[k])     # the ph rule below
+        if info.switches and not led:
             inside = [tau(t) for t, acr in zip(info.switches, info.across)
                       if not (acr >= 0 and acr in free_set)]      # a free mesh point already holds it
             gap = min_gap if opts.free_switches else max(min_gap, 1e-3 * (b - a))
             inside = [x for x in _cluster(inside, gap) if a + min_gap < x < b - min_gap]
-            if constraint_led is not None and constraint_led[k]:
-                edge = SLIVER * (b - a)
-                inside = [x for x in inside if a + edge < x < b - edge]
             cuts = inside
             action = "split-at-switch"
         if not cuts and info.decay_rate < opts.decay_threshold and info.jump_time is not None \
-                and n_k + 1 > opts.max_degree:
+                and n_k + 1 > opts.max_degree and not led:
             x = tau(info.jump_time)
             if a + min_gap < x < b - min_gap:
                 cuts, action = [x], "split-at-jump"
