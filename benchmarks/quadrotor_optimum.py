@@ -6,9 +6,9 @@ line to ``--out``; ``--table`` prints the tables of docs/quadrotor.md from that 
 Parts (``--parts``, default all):
 
 * ``refine``: constraint-aware ph mesh refinement (issue 17) to ``--tol`` from the default
-  10 x 4 mesh, LG and LGR, control regularisation 1e-4 and 1e-2;
-* ``starts``: the LG / 1e-4 refinement from other initial meshes and initial guesses
-  (straight-line guesses flown in 10 s and 20 s instead of the default 12.5 s);
+  10 x 4 mesh, LG and LGR, control regularisation 1e-4; ``refine-strong``: the same with 1e-2;
+* ``starts``: the LG / 1e-4 refinement (to ``--starts-tol``) from other initial meshes and
+  initial guesses (straight-line guesses flown in 10 s and 20 s instead of the default 12.5 s);
 * ``uniform``: fine uniform meshes without regularisation and without refinement (LG and
   LGR 200 x 5 and 400 x 5, Hermite-Simpson 1000 segments, trapezoidal 2000 segments): the
   constraints hold at the nodes only, so these may sit slightly below the feasible optimum;
@@ -19,8 +19,9 @@ Each record: tf, the objective, status, mesh size, the dense-grid bound violatio
 time), the propagation error, IPOPT settings, wall time (the machine is shared: only the
 digits of tf are the result).
 
-    PYTHONPATH=$PWD python benchmarks/quadrotor_optimum.py [--parts refine,starts,uniform,regularization]
-        [--tol 1e-6] [--timeout 2400] [--out out/quadrotor_optimum.jsonl] [--table]
+    PYTHONPATH=$PWD python benchmarks/quadrotor_optimum.py
+        [--parts refine,refine-strong,starts,uniform,regularization] [--tol 1e-6] [--starts-tol 1e-5]
+        [--max-time 1500] [--timeout 2400] [--out out/quadrotor_optimum.jsonl] [--table]
 """
 
 from __future__ import annotations
@@ -100,18 +101,20 @@ def run_case(case: dict) -> dict:
     return out
 
 
-def cases(parts, tol):
+def cases(parts, tol, starts_tol):
     if "refine" in parts:
         for tr in ("lg", "lgr"):
-            for reg in (1e-4, 1e-2):
-                yield {"part": "refine", "kind": "refine", "transcription": tr, "regularization": reg, "tol": tol}
+            yield {"part": "refine", "kind": "refine", "transcription": tr, "regularization": 1e-4, "tol": tol}
+    if "refine-strong" in parts:
+        for tr in ("lg", "lgr"):
+            yield {"part": "refine-strong", "kind": "refine", "transcription": tr, "regularization": 1e-2, "tol": tol}
     if "starts" in parts:
         for nodes, intervals in ((4, 5), (4, 20), (6, 10)):
-            yield {"part": "starts", "kind": "refine", "transcription": "lg", "regularization": 1e-4, "tol": tol,
-                   "nodes": nodes, "intervals": intervals}
+            yield {"part": "starts", "kind": "refine", "transcription": "lg", "regularization": 1e-4,
+                   "tol": starts_tol, "nodes": nodes, "intervals": intervals}
         for T in (10.0, 20.0):
-            yield {"part": "starts", "kind": "refine", "transcription": "lg", "regularization": 1e-4, "tol": tol,
-                   "guess_tf": T}
+            yield {"part": "starts", "kind": "refine", "transcription": "lg", "regularization": 1e-4,
+                   "tol": starts_tol, "guess_tf": T}
     if "uniform" in parts:
         for tr, nodes, intervals in (("lg", 5, 200), ("lgr", 5, 200), ("lg", 5, 400), ("lgr", 5, 400),
                                      ("hermite-simpson", 1000, 1), ("trapezoidal", 2000, 1)):
@@ -153,8 +156,10 @@ def table(path: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--parts", default="refine,starts,uniform,regularization")
+    ap.add_argument("--parts", default="refine,refine-strong,starts,uniform,regularization")
     ap.add_argument("--tol", type=float, default=1e-6)
+    ap.add_argument("--starts-tol", type=float, default=1e-5, help="mesh tolerance of the 'starts' part")
+    ap.add_argument("--max-time", type=float, default=1500, help="max_time_s of each refinement")
     ap.add_argument("--timeout", type=float, default=2400)
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "quadrotor_optimum.jsonl"))
     ap.add_argument("--table", action="store_true", help="print the tables from --out and exit")
@@ -168,7 +173,8 @@ def main(argv=None) -> int:
         return 0
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    for case in cases(args.parts.split(","), args.tol):
+    for case in cases(args.parts.split(","), args.tol, args.starts_tol):
+        case["max_time_s"] = args.max_time
         t0 = time.perf_counter()
         try:
             r = subprocess.run([sys.executable, __file__, "--child", json.dumps(case)], capture_output=True,
