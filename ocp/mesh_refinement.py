@@ -304,7 +304,7 @@ def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray
     return np.asarray(nb), nd
 
 
-def constraint_led(sol, errors: np.ndarray, opts: MeshOptions) -> np.ndarray:
+def _constraint_led(sol, errors: np.ndarray, opts: MeshOptions) -> np.ndarray:
     """Intervals whose error estimate is the between-node constraint violation (it exceeds the
     tolerance and is not below the combined estimate ``errors`` of :func:`interval_errors`)."""
     from .verify import interval_violations
@@ -320,7 +320,7 @@ def _switch_step(sol, boundaries, degrees, errors, opts, free_set=frozenset()):
     infos = detect_switches(sol, bound_rtol=opts.bound_rtol)
     new_b, new_d, actions = switch_update(boundaries, degrees, errors, infos, float(sol.t0),
                                           float(sol.tf), opts, ph_update, free_set,
-                                          constraint_led=constraint_led(sol, errors, opts))
+                                          constraint_led=_constraint_led(sol, errors, opts))
     found = sorted(float(t) for info in infos for t in info.switches)
     return new_b, new_d, actions, found, infos
 

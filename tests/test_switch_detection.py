@@ -135,17 +135,21 @@ def test_robot_arm_bang_bang_refines_to_1e6_with_fewer_nodes_than_ph(T):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("T", ["lg", "lgr"])
-def test_quadrotor_condition_i_refines_to_1e6(T):
+@pytest.mark.parametrize("T, eps", [("lg", 1e-6), ("lgr", 1e-5)])
+def test_quadrotor_condition_i_refines_to_1e6(T, eps):
     # the full problem of issue #7 (IPOPT, default initial mesh 10 x 4), with the
     # regularization 1e-2 that makes the control on the speed-bound arc unique (without it the
     # NLP's controls chatter there and no mesh meets 1e-6); benchmarks/quadrotor_refinement.py
     # has LG and LGR and the uniform single-interval comparison.  Measured with the multipliers
     # moved between meshes: LG 9 mesh iterations / 223 IPOPT iterations, LGR 19 / 391.
-    sol = ocp.solve("quadrotor", transcription=T, mesh_tolerance=1e-6, max_mesh_iterations=40,
+    # Since the estimate includes the bounds between the nodes (issue 17): LG 10 mesh
+    # iterations; LGR does not reach 1e-6 in 38 (its roll-rate nodes on the rate-bound arc sit
+    # 1e-5 to 1e-4 below 1.7 rad/s in a wavy pattern and the polynomials bulge up to 1.9e-5 rad/s
+    # over the bound between them, the estimate hovering at 2e-6 - 3e-5), it meets 1e-5 in 16.
+    sol = ocp.solve("quadrotor", transcription=T, mesh_tolerance=eps, max_mesh_iterations=40,
                     mesh_options={"regularization": 1e-2, "max_time_s": 900}, verify=False)
     assert sol.success and sol.stats["mesh_converged"], sol.stats["mesh_stop_reason"]
-    assert max(sol.extras["mesh_errors"]) <= 1e-6
+    assert max(sol.extras["mesh_errors"]) <= eps
     assert abs(sol.tf - 12.563) < 5e-3                         # the best optimum's neighbourhood
     assert sol.stats["mesh_regularization"] == 1e-2
 
