@@ -204,10 +204,14 @@ def cmd_solve(args) -> int:
         if notes:
             table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
         if sol.success:
+            from .verify import violation_notes
+
             v = sol.verify()
             if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
                 table.add_row("note", "large propagation error: the control interpolant does not "
                               "reproduce the trajectory (refine the mesh)")
+            for note in violation_notes(v, sol.model):
+                table.add_row("note", note)
         Console().print(table)
         if sol.mesh_history is not None:
             Console(width=120).print(_mesh_table(sol))

@@ -69,6 +69,10 @@ def notes(sol) -> list[str]:
     if math.isfinite(pe) and pe > PROPAGATION_NOTE:
         out.append(f"large propagation error {pe:.3g}: the control interpolant does not reproduce the "
                    "trajectory (refine the mesh)")
+    if sol.verification:
+        from .verify import violation_notes
+
+        out.extend(violation_notes(sol.verification, sol.model))
     if sol.stats.get("mesh_converged") is False:
         out.append(f"mesh refinement not converged: {sol.stats.get('mesh_stop_reason')}")
     return out

@@ -397,6 +397,34 @@ def grid_violations(sol, model, grid: DenseGrid) -> dict[str, Any]:
     return out
 
 
+def violation_notes(v: dict, model, rtol: float = 1e-6) -> list[str]:
+    """One line for each of ``max_path_violation`` / ``max_bound_violation`` of the verification
+    ``v`` that exceeds ``rtol * max(1, |bound|)``: which constraint, by how much, where."""
+    notes = []
+    for kind, rows in (("path constraint", v.get("path_violations", {})),
+                       ("bound", v.get("bound_violations", {}))):
+        key = "max_path_violation" if kind == "path constraint" else "max_bound_violation"
+        val, label = v.get(key), v.get(f"{key}_label")
+        if not val or label is None:
+            continue
+        if kind == "bound":
+            name = label.split()[0]
+            i_x = name in model.state_names
+            lo = model.x_lo[model.state_names.index(name)] if i_x else model.u_lo[model.control_names.index(name)]
+            up = model.x_up[model.state_names.index(name)] if i_x else model.u_up[model.control_names.index(name)]
+            side = rows.get(name, {}).get("side")
+        else:
+            r = model.path_labels.index(label)
+            lo, up = model.path_lo[r], model.path_up[r]
+            side = rows.get(label, {}).get("side")
+        bound = lo if side == "lower" else up
+        scale = max(1.0, abs(bound)) if math.isfinite(bound) else 1.0
+        if val > rtol * scale:
+            notes.append(f"{kind} {label} violated between the nodes by {val:.3g} at t = "
+                         f"{v[f'{key}_time']:.6g} (refine the mesh)")
+    return notes
+
+
 def node_violations(sol, model) -> dict[str, Any]:
     """The node-only keys: ``max_path_violation_nodes``, ``max_bound_violation_nodes``
     (own units) and ``max_node_violation`` (relative, path and bounds)."""
