@@ -167,6 +167,7 @@ def cmd_solve(args) -> int:
     from . import registry
     from .params import parse_params
     from .solve import resolve_problem, solve
+    from .verify import verify_counted
 
     cls = registry.get("problems", args.problem)
     settings = parse_params(args.param, cls)
@@ -179,7 +180,7 @@ def cmd_solve(args) -> int:
                     transforms=args.transform or None, progress=live if live.enabled else None,
                     mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter, verify=False)
         live.phase("verifying")
-        sol._verify_counted()          # part of wall_time_s
+        verify_counted(sol)            # part of wall_time_s
     finally:
         live.close()
     summary = sol.summary()

@@ -80,13 +80,14 @@ def notes(sol) -> list[str]:
 
 def _solve(label: str, live, **kwargs):
     from .solve import solve
+    from .verify import verify_counted
 
     if live is not None:
         live.phase(f"solving: {label}")
     sol = solve("quadrotor", progress=live if live is not None and live.enabled else None, verify=False, **kwargs)
     if live is not None:
         live.phase(f"verifying: {label}")
-    sol._verify_counted()
+    verify_counted(sol)
     return sol
 
 

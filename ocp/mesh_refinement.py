@@ -703,5 +703,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     finish_refined(sol, errors, pm.history, converged, stop_reason, opts, time.perf_counter() - t_start,
                    user_problem.name)
     if verify and sol.success:
-        sol._verify_counted()          # its time is part of wall_time_s
+        from .verify import verify_counted
+
+        verify_counted(sol)            # its time is part of wall_time_s
     return sol

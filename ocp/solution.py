@@ -278,12 +278,6 @@ class Solution:
         self.stats["verify_time_s"] = time.perf_counter() - t_start
         return self.verification
 
-    def _verify_counted(self) -> dict[str, Any]:
-        """:meth:`verify` on behalf of a solve: its time is added to ``stats["wall_time_s"]``."""
-        v = self.verify(refresh=True)
-        self.stats["wall_time_s"] = float(self.stats.get("wall_time_s", 0.0)) + self.stats["verify_time_s"]
-        return v
-
     def hamiltonian(self) -> np.ndarray | None:
         """The Hamiltonian L + lambda^T f at the collocation points (None without costates).
 

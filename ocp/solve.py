@@ -212,7 +212,9 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     sol = tp.solution(result, wall_time=time.perf_counter() - t_start)
     sol = finish(sol, tr, backend, inverse, user_problem)
     if verify:
-        sol._verify_counted()          # its time is part of wall_time_s
+        from .verify import verify_counted
+
+        verify_counted(sol)            # its time is part of wall_time_s
     return sol
 
 

@@ -499,6 +499,17 @@ def interval_violations(sol, model, grid: DenseGrid | None = None) -> np.ndarray
 # --------------------------------------------------------------------------- #
 # everything
 # --------------------------------------------------------------------------- #
+def verify_counted(sol) -> dict[str, Any]:
+    """``sol.verify()`` on behalf of a solve (any solution with ``verify`` and ``stats``): its
+    time goes to ``stats["verify_time_s"]`` and is added to ``stats["wall_time_s"]``."""
+    t_start = time.perf_counter()
+    v = sol.verify(refresh=True)
+    dt = time.perf_counter() - t_start
+    sol.stats["verify_time_s"] = dt
+    sol.stats["wall_time_s"] = float(sol.stats.get("wall_time_s", 0.0)) + dt
+    return v
+
+
 def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[str, Any]:
     """Compute the a-posteriori checks of ``sol`` against ``model`` (see the module docstring)."""
     from .propagation import propagate
