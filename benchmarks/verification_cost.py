@@ -55,7 +55,10 @@ def load_before(rev: str):
 
 
 def cases(only):
-    names = [n for n in registry.BUILTINS["problems"] if n != "quadrotor"] + ["quadrotor"]
+    from ocp.multiphase.problem import MultiPhaseProblem
+
+    names = [n for n in registry.BUILTINS["problems"] if n != "quadrotor"
+             and not issubclass(registry.get("problems", n), MultiPhaseProblem)] + ["quadrotor"]
     for n in names:
         if only and n not in only:
             continue

@@ -24,7 +24,9 @@ DOP853 reference (1e-13) to within 1e-9 on every library problem.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import math
 from collections import OrderedDict
 from typing import Any
@@ -42,7 +44,7 @@ NEWTON_STEPS = 12
 CHUNK = 16
 #: compiled integrators kept per process
 CACHE_SIZE = 32
-_CACHE: "OrderedDict[tuple, tuple[ca.Function, ca.Function]]" = OrderedDict()
+_CACHE: "OrderedDict[tuple, tuple[ca.Function, dict]]" = OrderedDict()
 
 
 def legendre_coefficients(xs: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
@@ -75,9 +77,9 @@ def _legendre_sum(C: ca.SX, y: ca.SX) -> ca.SX:
     return ca.mtimes(C.T, _legendre_basis(C.size1())(y))
 
 
-def _integrator(model, n: int, rtol: float, atol: float) -> tuple[ca.Function, ca.Function]:
-    """The CVODES integrator of one smooth piece [y0, y1] of an interval, and its
-    :data:`CHUNK`-fold ``mapaccum``.
+def _integrator(model, n: int, rtol: float, atol: float) -> tuple[ca.Function, dict]:
+    """The CVODES integrator of one smooth piece [y0, y1] of an interval, and the dict of its
+    chained versions (:func:`_chunk`).
 
     Integration variable sigma in [0, 1]; the interval's local time is
     ``y = y0 + sigma (y1 - y0)`` in [-1, 1] and ``t = a + (y + 1) h / 2``.  Cached per
@@ -104,15 +106,23 @@ def _integrator(model, n: int, rtol: float, atol: float) -> tuple[ca.Function, c
         u = ca.SX.zeros(nu)
     ode = 0.5 * (y1 - y0) * h * model.dynamics(x, u, a + 0.5 * (y + 1.0) * h, P)
     opts = {"abstol": float(atol) / TOLERANCE_DIVISOR, "reltol": float(rtol) / TOLERANCE_DIVISOR,
-            "max_num_steps": MAX_STEPS}
+            "max_num_steps": MAX_STEPS, "show_eval_warnings": False, "disable_internal_warnings": True}
     F = ca.integrator("propagate", "cvodes",
                       {"x": x, "p": ca.vertcat(ca.vec(C), a, h, y0, y1, P), "t": sigma, "ode": ode},
                       0.0, 1.0, opts)
-    # CHUNK pieces per call: the state of one piece's end is the next one's start (mapaccum)
-    _CACHE[key] = (F, F.mapaccum("propagate_chunk", CHUNK, ["x0"], ["xf"]))
+    _CACHE[key] = (F, {})
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)
     return _CACHE[key]
+
+
+def _chunk(F: ca.Function, chunks: dict, pieces: int) -> ca.Function:
+    """``F`` chained over ``m`` pieces (``mapaccum``: one piece's end state is the next one's
+    start), ``m`` the power of two >= ``pieces`` up to :data:`CHUNK`; built once per size."""
+    m = min(CHUNK, 1 << max(0, int(pieces) - 1).bit_length())
+    if m not in chunks:
+        chunks[m] = F.mapaccum("propagate_chunk", m, ["x0"], ["xf"])
+    return chunks[m]
 
 
 def clip_breakpoints(C: np.ndarray, lo: np.ndarray, up: np.ndarray, grid: int) -> list[np.ndarray]:
@@ -164,7 +174,11 @@ def clip_breakpoints(C: np.ndarray, lo: np.ndarray, up: np.ndarray, grid: int) -
         d = np.einsum("bn,bn->b", legendre.legvander(y, n - 2), dcoef)
         with np.errstate(divide="ignore", invalid="ignore"):
             step = y - fy / d
-        y = np.where((step >= left) & (step <= right), step, 0.5 * (left + right))
+        y_new = np.where((step >= left) & (step <= right), step, 0.5 * (left + right))
+        done = bool(np.all(np.abs(y_new - y) <= 1e-14))
+        y = y_new
+        if done:
+            break
     for kk, yy in zip(k, y):
         out[kk].append(float(yy))
     return [np.unique(np.round(np.asarray(v), 12)) for v in out]
@@ -212,18 +226,21 @@ def propagate(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[str, A
     if not cols:
         out["x"] = x
         return out
-    F, chunk = _integrator(model, n, rtol, atol)
+    F, chunks = _integrator(model, n, rtol, atol)
+    chunk = _chunk(F, chunks, len(cols))
+    size = chunk.size2_in(chunk.index_in("p"))
     Pm = np.array(cols).T
-    pad = (-Pm.shape[1]) % CHUNK
+    pad = (-Pm.shape[1]) % size
     if pad:   # zero-length pieces (y0 = y1): the state passes unchanged
         filler = Pm[:, -1:].copy()
         filler[n * nu + 2] = filler[n * nu + 3]
         Pm = np.hstack([Pm, np.repeat(filler, pad, axis=1)])
-    for c0 in range(0, Pm.shape[1], CHUNK):
+    for c0 in range(0, Pm.shape[1], size):
         try:
-            xs_ = np.asarray(chunk(x0=x, p=Pm[:, c0:c0 + CHUNK])["xf"], float)
+            with _c_output_silenced():
+                xs_ = np.asarray(chunk(x0=x, p=Pm[:, c0:c0 + size])["xf"], float)
         except RuntimeError:
-            return _locate_failure(F, x, Pm[:, c0:c0 + CHUNK], where[c0:c0 + CHUNK], out)
+            return _locate_failure(F, x, Pm[:, c0:c0 + size], where[c0:c0 + size], out)
         if not np.all(np.isfinite(xs_)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(xs_), axis=0))[0])
             a, b, y0, y1 = where[min(c0 + bad, len(where) - 1)]
@@ -234,8 +251,42 @@ def propagate(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[str, A
     return out
 
 
+@contextlib.contextmanager
+def _c_output_silenced():
+    """Silence what C code writes to the process's stdout/stderr during a call (a failed
+    integration: CasADi dumps the call's inputs there, SUNDIALS its step-size complaints)."""
+    import os
+    import sys
+
+    saved = []
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            saved.append((fd, os.dup(fd)))
+            os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):     # no real file descriptors (e.g. captured)
+        pass
+    sink = io.StringIO()
+    try:
+        # CasADi writes through Python's sys.stdout/sys.stderr, SUNDIALS to the descriptors
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            yield
+    finally:
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+
+
 def _locate_failure(F, x, Pm, where, out):
     """Integrate one chunk piece by piece to name the piece where CVODES failed."""
+    with _c_output_silenced():
+        return _locate(F, x, Pm, where, out)
+
+
+def _locate(F, x, Pm, where, out):
     for j, (a, b, y0, y1) in enumerate(where):
         try:
             x = np.asarray(F(x0=x, p=Pm[:, j])["xf"], float).reshape(-1)
