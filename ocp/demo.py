@@ -2,10 +2,14 @@
 
 1. **The paper's case**: condition I, one Legendre-Gauss interval of 30 nodes,
    IPOPT (Hu, Liu & Yang's method).
-2. **The same problem refined**: ph mesh refinement (``mesh_tolerance``) from
-   GPOPS-II's default 10 x 4 mesh, with the small control regularisation that
-   docs/mesh-refinement.md explains (the minimum time leaves the rotor speeds
-   undetermined on the speed-bound arc; without it the controls chatter).
+2. **The same problem refined**: ph mesh refinement to ``mesh_tolerance`` 1e-6
+   (dynamics *and* constraints between the nodes) from GPOPS-II's default 10 x 4
+   mesh, with the small control regularisation that docs/mesh-refinement.md
+   explains (the minimum time leaves the rotor speeds undetermined on the
+   speed-bound arc; without it the controls chatter and no mesh converges).  The
+   weight 1e-2 converges in 10 mesh iterations; it moves the final time by 3.5e-3 s
+   against the converged optimum of the unregularised problem (docs/quadrotor.md);
+   1e-4 moves it by less but needed 40 mesh iterations and 1500 s (measured).
 
 Both are verified (:func:`ocp.verify.verify_solution`: ODE propagation of the
 control interpolant, path constraints and bounds on a dense grid between the
@@ -24,7 +28,7 @@ from typing import Any
 #: the paper's method
 PAPER = {"transcription": "lg", "nodes": 30, "solver": "ipopt"}
 #: the refined solve (docs/mesh-refinement.md: the regularisation that converges on the quadrotor)
-REFINED = {"transcription": "lg", "solver": "ipopt", "mesh_tolerance": 1e-5,
+REFINED = {"transcription": "lg", "solver": "ipopt", "mesh_tolerance": 1e-6,
            "max_mesh_iterations": 30, "mesh_options": {"regularization": 1e-2}}
 #: the CLI's threshold for the "large propagation error" note
 PROPAGATION_NOTE = 1e-3
