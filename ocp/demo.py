@@ -9,7 +9,7 @@
    speed-bound arc; without it the controls chatter and no mesh converges).  The
    weight 1e-2 converges in 10 mesh iterations; it moves the final time by 3.5e-3 s
    against the converged optimum of the unregularised problem (docs/quadrotor.md);
-   1e-4 moves it by less but needed 40 mesh iterations and 1500 s (measured).
+   1e-4 moves it less but had not converged after 41 mesh iterations and 1500 s (measured).
 
 Both are verified (:func:`ocp.verify.verify_solution`: ODE propagation of the
 control interpolant, path constraints and bounds on a dense grid between the
@@ -124,14 +124,14 @@ def run(out: str | Path = "out", live=None, console=None, plugin_warnings: list[
          f"({refined.stats.get('mesh_iterations')} mesh iterations)"),
         ("status", paper.status, refined.status
          + ("" if refined.stats.get("mesh_converged") else " (mesh NOT converged)")),
-        ("final time tf [s]", f"{paper.tf:.6f}", f"{refined.tf:.6f}"),
+        ("final time tf \\[s]", f"{paper.tf:.6f}", f"{refined.tf:.6f}"),
         ("propagation error", _fmt(paper.verification["propagation_error"], ".3g"),
          _fmt(refined.verification["propagation_error"], ".3g")),
         ("bounds between the nodes", _violation_text(paper.verification, "bound", paper),
          _violation_text(refined.verification, "bound", refined)),
         ("path constraints between the nodes", _violation_text(paper.verification, "path", paper),
          _violation_text(refined.verification, "path", refined)),
-        ("wall time [s] (verification)", f"{paper.stats['wall_time_s']:.2f} ({paper.stats['verify_time_s']:.2f})",
+        ("wall time \\[s] (verification)", f"{paper.stats['wall_time_s']:.2f} ({paper.stats['verify_time_s']:.2f})",
          f"{refined.stats['wall_time_s']:.2f} ({refined.stats['verify_time_s']:.2f})"),
     ]
     table = Table(title="ocpkit demo: the seed paper's quadrotor, condition I (target (2, 100, 100) m)")
