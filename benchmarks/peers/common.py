@@ -26,13 +26,14 @@ DI = {"xf": 1.0}
 #: Converged minimum final times.  Brachistochrone and double integrator are
 #: analytic (cycloid, bang-bang: 2 sqrt(D)); the quadrotor value is measured
 #: (see ``REFERENCE_NOTE``).
-REFERENCE = {"brachistochrone": 1.80160312245, "double-integrator": 2.0, "quadrotor": 12.5654}
+REFERENCE = {"brachistochrone": 1.80160312245, "double-integrator": 2.0, "quadrotor": 12.5607}
 REFERENCE_NOTE = {
     "brachistochrone": "analytic (cycloid), benchmark-problems.md 2b",
     "double-integrator": "analytic, tf = 2 sqrt(D) with D = 1 (benchmark-problems.md 4a)",
-    "quadrotor": ("measured, uncertain in the 5th digit: pycollo Radau 20x4 12.56538, ocpkit LG 15x4 "
-                  "12.56540, rockit MS N=30 12.5653 (issue 6); finer LG meshes land between 12.5615 and "
-                  "12.5626 (other local optima of a nearly flat objective), so the tolerance is 1e-3"),
+    "quadrotor": ("the converged optimum established in docs/quadrotor.md (benchmarks/quadrotor_optimum.py): "
+                  "constraint-aware mesh refinement, LG and LGR, several initial meshes and guesses, "
+                  "12.56070 s to about 5e-6 s (the best of several nearby local optima; 12.5654, used "
+                  "before, came from coarse meshes); the tolerance stays 1e-3"),
 }
 
 #: Matched accuracy: the relative error of tf against the converged optimum every library must reach.
