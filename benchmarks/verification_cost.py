@@ -112,8 +112,9 @@ def measure(name, kwargs, before, repeat):
         vb = before.verify_solution(sol, sol.model)
         t_before = time.perf_counter() - t0
         propagation._CACHE.clear()
+        parts: dict = {}
         t0 = time.perf_counter()
-        va = verify_solution(sol, sol.model)
+        va = verify_solution(sol, sol.model, timings=parts)
         t_cold = time.perf_counter() - t0
         t0 = time.perf_counter()
         verify_solution(sol, sol.model)
@@ -121,7 +122,7 @@ def measure(name, kwargs, before, repeat):
         if r == 0:
             continue
         for k, v in (("solve", t_solve), ("before", t_before), ("cold", t_cold), ("warm", t_warm),
-                     ("grid", va["grid_time_s"]), ("prop", va["propagation_time_s"])):
+                     ("grid", parts["grid_time_s"]), ("prop", parts["propagation_time_s"])):
             best[k] = min(best[k], v)
         last = {"status": sol.status, "vb": vb, "va": va, "sol": sol}
     return best, last

@@ -260,7 +260,8 @@ class Solution:
         (``max_path_violation``, ``max_bound_violation``, with the time and label of
         the worst one); the node-only figures are ``max_path_violation_nodes``,
         ``max_bound_violation_nodes`` and ``max_node_violation``.  Its time is
-        ``stats["verify_time_s"]``.
+        ``stats["verify_time_s"]`` (``verify_grid_time_s`` + ``verify_propagation_time_s`` and
+        the boundary checks).
         """
         if self.verification is not None and not refresh:
             return self.verification
@@ -274,8 +275,11 @@ class Solution:
         from .verify import verify_solution
 
         t_start = time.perf_counter()
-        self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol)
+        timings: dict[str, float] = {}
+        self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol, timings=timings)
         self.stats["verify_time_s"] = time.perf_counter() - t_start
+        self.stats["verify_grid_time_s"] = timings["grid_time_s"]
+        self.stats["verify_propagation_time_s"] = timings["propagation_time_s"]
         return self.verification
 
     def hamiltonian(self) -> np.ndarray | None:

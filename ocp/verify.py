@@ -34,7 +34,8 @@ interpolant.  Its keys:
   ``propagated_final_state``, ``propagation_errors`` (per state),
   ``propagation_pieces`` (smooth pieces integrated), ``propagation_method``,
   and ``propagation_message`` when the integration fails;
-* ``dense_grid_points``, and the times ``grid_time_s``, ``propagation_time_s``.
+* ``dense_grid_points``.  (The times of the two parts go to the solution's ``stats``:
+  ``verify_grid_time_s``, ``verify_propagation_time_s``.)
 
 The dense grid (:func:`dense_grid`): on every interval, the state and control
 support points and the interval ends, plus :data:`POINTS_PER_GAP` equally
@@ -510,8 +511,13 @@ def verify_counted(sol) -> dict[str, Any]:
     return v
 
 
-def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[str, Any]:
-    """Compute the a-posteriori checks of ``sol`` against ``model`` (see the module docstring)."""
+def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9,
+                    timings: dict | None = None) -> dict[str, Any]:
+    """Compute the a-posteriori checks of ``sol`` against ``model`` (see the module docstring).
+
+    ``timings``, when given, receives ``grid_time_s`` and ``propagation_time_s`` (kept out of
+    the result, which is saved with the solution and must not depend on the machine's speed).
+    """
     from .propagation import propagate
 
     X = sol.state_values
@@ -535,7 +541,7 @@ def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[
     t0 = time.perf_counter()
     out.update(grid_violations(sol, model, dense_grid(sol, model)))
     out.update(node_violations(sol, model))
-    out["grid_time_s"] = time.perf_counter() - t0
+    grid_time = time.perf_counter() - t0
     if getattr(model, "integral", None) is not None:
         q = integral_values(sol, model)
         out["integral_values"] = {lab: float(v) for lab, v in zip(model.integral_labels, q)}
@@ -556,7 +562,8 @@ def verify_solution(sol, model, rtol: float = 1e-9, atol: float = 1e-9) -> dict[
         out["propagation_message"] = r["message"]
     out["propagation_pieces"] = int(r["pieces"])
     out["propagation_method"] = r["method"]
-    out["propagation_time_s"] = time.perf_counter() - t0
+    if timings is not None:
+        timings.update(grid_time_s=grid_time, propagation_time_s=time.perf_counter() - t0)
     return out
 
 
