@@ -116,9 +116,14 @@ class _Live:
             )
 
     def phase(self, text: str) -> None:
-        """Show a stage after the iterations (e.g. "verifying")."""
+        """Show a stage after the iterations (e.g. "verifying"); as a plain line only when the
+        run already wrote progress lines (a short solve stays silent)."""
+        elapsed = time.perf_counter() - self.t0
         if self.status is not None:
-            self.status.update(f"{text} ...  [{time.perf_counter() - self.t0:.1f} s]")
+            self.status.update(f"{text} ...  [{elapsed:.1f} s]")
+        if self.lines is not None and self.lines.lines:
+            self.lines.stream.write(f"ocp: {text}  elapsed {elapsed:.1f} s\n")
+            self.lines.stream.flush()
 
     def close(self):
         if self.status is not None:

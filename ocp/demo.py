@@ -110,7 +110,7 @@ def run(out: str | Path = "out", live=None, console=None, plugin_warnings: list[
     refined = _solve("the same problem refined", live, **REFINED)
     if live is not None:
         live.phase("writing figures")
-    files = {"paper": paper.plot(out / "paper"), "refined": refined.plot(out / "refined")}
+    files = {"paper": paper.plot(out / "paper").paths, "refined": refined.plot(out / "refined").paths}
     if live is not None:
         live.close()
 

@@ -229,7 +229,9 @@ def test_plot_title_of_a_failed_solve_says_so(tmp_path):
     assert failed.status == "max_iterations"
     assert "NOT SOLVED" not in solution_title(ok)
     assert solution_title(failed).endswith("NOT SOLVED: status max_iterations")
-    assert failed.plot(tmp_path)                                  # the figures are still written
+    figs = failed.plot(tmp_path)                                  # the figures are still written
+    assert figs.paths and "NOT SOLVED: status max_iterations" in figs["states"]._suptitle.get_text()
+    assert "NOT SOLVED" not in ok.plot()["controls"]._suptitle.get_text()
 
 
 def test_demo_prints_both_cases_and_writes_their_figures(tmp_path, monkeypatch):
