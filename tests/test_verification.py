@@ -168,30 +168,23 @@ def test_failed_propagation_is_reported_not_raised():
 
 
 def test_a_diverging_propagation_names_the_interval_and_prints_nothing(capfd):
-    import casadi as ca
+    from analytic import LinearQuadratic
 
-    class Blow(ocp.OptimalControlProblem):
+    class Blow(LinearQuadratic):
         name = "blow-up"
-        states = [ocp.Variable("x", -10, 10)]
-        controls = [ocp.Variable("u", -1, 1)]
-        initial = {"x": 0.0}
-        tf = 1.0
 
         def dynamics(self, x, u, t, p):
             return x[0] ** 2 + u[0]
 
-        def running_cost(self, x, u, t, p):
-            return u[0] ** 2
-
     sol = ocp.solve(Blow(), nodes=5, intervals=4, verify=False)
+    assert sol.success
     capfd.readouterr()
-    sol.state_values[0, 0] = 5.0                       # x' = x^2 from 5 blows up at t = 0.2
+    sol.state_values[0, 0] = 5.0                       # x' = x^2 + u from 5 blows up near t = 0.2
     v = sol.verify()
     assert v["propagation_error"] == math.inf
     assert v["propagation_message"].startswith("integration failed between t = 0 and 0.25 (interval [0, 0.25])")
     out = capfd.readouterr()
     assert out.out == "" and out.err == ""               # CasADi's and SUNDIALS' C output silenced
-    assert ca is not None
 
 
 def test_cli_shows_verifying_after_the_iterations(monkeypatch):
