@@ -1,8 +1,9 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]`` and
-``ocp bench ...`` (benchmark sweeps, see :mod:`ocp.bench.command`).
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]``,
+``ocp demo [--out DIR]`` (:mod:`ocp.demo`) and ``ocp bench ...`` (benchmark sweeps, see
+:mod:`ocp.bench.command`).
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -18,10 +19,14 @@ import time
 import warnings
 from typing import Any, Sequence
 
+#: The ``--json`` keys (a contract: extended, never renamed).  ``max_path_violation`` and
+#: ``max_bound_violation`` are the dense-grid figures of :func:`ocp.verify.verify_solution`
+#: (path constraints / state and control bounds between the nodes, in their own units);
+#: ``wall_time_s`` includes the verification (``verify_time_s``).
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
              "final_time", "terminal_error", "max_path_violation", "propagation_error",
              "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints",
-             "intervals", "mesh")
+             "intervals", "mesh", "max_bound_violation", "verify_time_s")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
+    d = sub.add_parser("demo", help="the seed paper's quadrotor as the paper solves it, then refined and verified")
+    d.add_argument("--out", default="out", metavar="DIR", help="figures and demo.json go here (default out)")
+    d.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     ls.add_argument("--json", action="store_true",
                     help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
@@ -107,6 +115,16 @@ class _Live:
                 f"[{time.perf_counter() - self.t0:.1f} s]"
             )
 
+    def phase(self, text: str) -> None:
+        """Show a stage after the iterations (e.g. "verifying"); as a plain line only when the
+        run already wrote progress lines (a short solve stays silent)."""
+        elapsed = time.perf_counter() - self.t0
+        if self.status is not None:
+            self.status.update(f"{text} ...  [{elapsed:.1f} s]")
+        if self.lines is not None and self.lines.lines:
+            self.lines.stream.write(f"ocp: {text}  elapsed {elapsed:.1f} s\n")
+            self.lines.stream.flush()
+
     def close(self):
         if self.status is not None:
             self.status.__exit__(None, None, None)
@@ -154,6 +172,7 @@ def cmd_solve(args) -> int:
     from . import registry
     from .params import parse_params
     from .solve import resolve_problem, solve
+    from .verify import verify_counted
 
     cls = registry.get("problems", args.problem)
     settings = parse_params(args.param, cls)
@@ -164,7 +183,9 @@ def cmd_solve(args) -> int:
         sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
                     intervals=args.intervals, solver=args.solver, options=opts,
                     transforms=args.transform or None, progress=live if live.enabled else None,
-                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter)
+                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter, verify=False)
+        live.phase("verifying")
+        verify_counted(sol)            # part of wall_time_s
     finally:
         live.close()
     summary = sol.summary()
@@ -189,10 +210,14 @@ def cmd_solve(args) -> int:
         if notes:
             table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
         if sol.success:
+            from .verify import violation_notes
+
             v = sol.verify()
             if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
                 table.add_row("note", "large propagation error: the control interpolant does not "
                               "reproduce the trajectory (refine the mesh)")
+            for note in violation_notes(v, sol.model):
+                table.add_row("note", note)
         Console().print(table)
         if sol.mesh_history is not None:
             Console(width=120).print(_mesh_table(sol))
@@ -202,6 +227,18 @@ def cmd_solve(args) -> int:
         sys.stderr.write(f"ocp: solve did not succeed: status {sol.status} ({sol.message})\n")
         return 1
     return 0
+
+
+def cmd_demo(args) -> int:
+    """`ocp demo` (`make demo`): see :mod:`ocp.demo`."""
+    from . import demo
+
+    live = _Live(not args.quiet)
+    try:
+        res = demo.run(args.out, live=live, plugin_warnings=getattr(args, "plugin_warnings", None))
+    finally:
+        live.close()
+    return 0 if res["paper"].success and res["refined"].success else 1
 
 
 def cmd_list(args) -> int:
@@ -249,6 +286,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
             if args.command == "solve":
                 return cmd_solve(args)
+            if args.command == "demo":
+                return cmd_demo(args)
             if args.command == "bench":
                 from .bench.command import cmd_bench
 
