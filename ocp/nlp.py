@@ -83,6 +83,9 @@ class NLP:
     lam_g0: np.ndarray | None = None
     lam_x0: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    #: () -> exact derivative functions (see :attr:`derivatives`), from a transcription that
+    #: knows its NLP's structure; None: derivatives by CasADi's AD of ``f`` and ``g``
+    derivative_functions: Callable[[], dict] | None = None
 
     @property
     def n(self) -> int:
@@ -118,6 +121,23 @@ class NLP:
         out = dataclasses.replace(self, x=xs, f=f, g=g)
         out.__dict__["_structure"] = cache
         return out
+
+    @property
+    def derivatives(self) -> dict[str, ca.Function] | None:
+        """Exact derivative functions of this NLP in ``x`` (scaled), or None.
+
+        ``grad_f(x) -> (f, grad_f)``, ``jac_g(x) -> (g, jac_g)`` and
+        ``hess_lag(x, sigma, lam_g) -> H`` (the full symmetric Hessian of
+        ``sigma f + lam_g^T g``): what CasADi's AD would give, built from the
+        structure of the transcription instead of the expression graph (much
+        cheaper to evaluate; see :mod:`transcriptions.structure`).
+        """
+        if self.derivative_functions is None:
+            return None
+        shared = self._shared()
+        if "derivatives" not in shared:
+            shared["derivatives"] = self.derivative_functions()
+        return shared["derivatives"]
 
     # -- derivative functions (built lazily, cached) --------------------------------------
     def _shared(self) -> dict:
@@ -200,11 +220,17 @@ class NLPFunctions:
         sigma = S.sym("sigma")
         self._f = ca.Function("f", [x], [nlp.f])
         self._g = ca.Function("g", [x], [nlp.g])
-        self._grad = ca.Function("grad_f", [x], [ca.gradient(nlp.f, x)])
-        jac = ca.jacobian(nlp.g, x)
+        d = nlp.derivatives
+        if d:      # the transcription's exact derivatives (cheaper than AD of the graph)
+            grad = d["grad_f"](x)[1]
+            jac = d["jac_g"](x)[1]
+            hess = d["hess_lag"](x, sigma, lam)
+        else:
+            grad = ca.gradient(nlp.f, x)
+            jac = ca.jacobian(nlp.g, x)
+            hess = ca.hessian(sigma * nlp.f + ca.dot(lam, nlp.g), x)[0]
+        self._grad = ca.Function("grad_f", [x], [grad])
         self._jac = ca.Function("jac_g", [x], [jac])
-        lag = sigma * nlp.f + ca.dot(lam, nlp.g)
-        hess = ca.hessian(lag, x)[0]
         self._hess = ca.Function("hess_lag", [x, lam, sigma], [hess])
         self.jac_sparsity = jac.sparsity()
         self.hess_sparsity = hess.sparsity()

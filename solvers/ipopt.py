@@ -256,6 +256,39 @@ class Ipopt(Backend):
         return IpoptSession(self, nlp).solve(nlp, progress)
 
 
+def exact_derivatives(nlp: NLP) -> dict[str, ca.Function]:
+    """nlpsol's ``grad_f``, ``jac_g`` and ``hess_lag`` options from the NLP's exact derivative
+    functions (:attr:`ocp.NLP.derivatives`), in the signatures CasADi's IPOPT interface
+    expects; empty when the NLP has none (CasADi then differentiates ``f`` and ``g``)."""
+    d = nlp.derivatives
+    if not d:
+        return {}
+    x = ca.MX.sym("x", nlp.n)
+    p = ca.MX.sym("p", 0)
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", nlp.m)
+    f, grad = d["grad_f"](x)
+    grad = ca.densify(grad)           # the interface copies a dense gradient
+    g, jac = d["jac_g"](x)
+    hess = d["hess_lag_triu"](x, lam_f, lam_g) if "hess_lag_triu" in d else ca.triu(d["hess_lag"](x, lam_f, lam_g))
+    return {
+        "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
+                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+    }
+
+
+def exact_problem(nlp: NLP) -> dict[str, ca.MX]:
+    """nlpsol's problem ``{x, f, g}``: with exact derivative functions, f and g are their values
+    (the same numbers as the expression graph's to rounding, evaluated by the same compact code
+    as the derivatives); otherwise the NLP's graph."""
+    d = nlp.derivatives
+    if not d:
+        return {"x": nlp.x, "f": nlp.f, "g": nlp.g}
+    return {"x": nlp.x, "f": d["grad_f"](nlp.x)[0], "g": d["jac_g"](nlp.x)[0]}
+
+
 class IpoptSession:
     """``casadi.nlpsol`` (IPOPT and its derivative functions) built once, solved many times.
 
@@ -289,7 +322,8 @@ class IpoptSession:
             cb = _Progress(nlp, None)
             opts["iteration_callback"] = cb
             t0 = time.perf_counter()
-            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g}, opts)
+            opts.update(exact_derivatives(nlp))
+            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", exact_problem(nlp), opts)
             self.build_time += time.perf_counter() - t0
             self._built[warm] = (solver, cb)
         return self._built[warm]

@@ -111,13 +111,13 @@ class Layout:
     integral_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     defect_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     # free mesh points: boundary ids (1..K-1) that are decision variables, their V indices and
-    # tau bounds, and the linear maps tau = tau_map @ b, frac_c = frac_map @ b (b: all K+1 boundaries)
+    # tau bounds, and the linear maps tau = tau_map @ b, quadrature weights = quad_map @ b (b: all K+1 boundaries)
     free_boundaries: list = field(default_factory=list)
     b_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     b_lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
     b_upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tau_map: Any = None
-    frac_map: Any = None
+    quad_map: Any = None
 
 
 class Transcription:
@@ -138,7 +138,10 @@ class Transcription:
     default_nodes: int = 30
     min_nodes: int = 1
     #: options this transcription accepts (name -> default)
-    option_defaults: dict[str, Any] = {"scale": True}
+    #: ``structured``: build the NLP from its structure (exact derivatives at SX speed,
+    #: :mod:`transcriptions.structure`; meshes without free mesh points); False: CasADi's AD
+    #: of the MX expression graph
+    option_defaults: dict[str, Any] = {"scale": True, "structured": True}
     #: the shared assembly integrates ``integral_constraints`` (a capability the front end checks)
     supports_integral_constraints: bool = True
 
@@ -245,11 +248,13 @@ class Transcription:
                         continue                     # shared with the previous interval (= b_k)
                     tr_ += [pid, pid]; tc_ += [k, k + 1]; tv_ += [1.0 - w[j], w[j]]
             lay.tau_map = _sparse(tr_, tc_, tv_, len(tau), K + 1)
-            fr_, fc_, fv_ = [], [], []
-            for k, cids in enumerate(icolloc):
-                for c in cids:
-                    fr_ += [int(c), int(c)]; fc_ += [k, k + 1]; fv_ += [-0.5, 0.5]
-            lay.frac_map = _sparse(fr_, fc_, fv_, len(colloc), K + 1)
+            # quadrature weights in tau, linear in the boundaries: a collocation point shared by
+            # two intervals (trapezoidal, Hermite-Simpson) takes each interval's own length
+            wr_, wc_, wv_ = [], [], []
+            for k, (sc, cids) in enumerate(zip(schemes, icolloc)):
+                for c, w in zip(cids, sc.weights):
+                    wr_ += [int(c), int(c)]; wc_ += [k, k + 1]; wv_ += [-0.5 * w, 0.5 * w]
+            lay.quad_map = _sparse(wr_, wc_, wv_, len(colloc), K + 1)
         return lay
 
     # -- guess ------------------------------------------------------------------------
@@ -388,7 +393,12 @@ class Transcription:
                 bsym[k] = Vp[int(lay.b_index[i])]
             Bvec = ca.vertcat(*bsym)
             tau = ca.mtimes(ca.DM(lay.tau_map), Bvec).T     # 1 x npts, linear in the free boundaries
-            fc_sym = ca.mtimes(ca.DM(lay.frac_map), Bvec)    # nc x 1: d tau / d xi per colloc point
+            wq_sym = ca.mtimes(ca.DM(lay.quad_map), Bvec)    # nc x 1: quadrature weights in tau
+            # d tau / d xi of each interval, linear in the boundaries
+            K = len(lay.schemes)
+            half_len = ca.mtimes(ca.DM(_sparse(sum(([k, k] for k in range(K)), []),
+                                               sum(([k, k + 1] for k in range(K)), []),
+                                               [-0.5, 0.5] * K, K, K + 1)), Bvec)
         else:
             tau = ca.DM(lay.tau).T
         times = T0 + half * (tau + 1.0)                    # 1 x npts
@@ -400,13 +410,12 @@ class Transcription:
         # defects: for interval k, A_k X_k^T - (h_k/2) B_k F_k^T, stacked with sparse matrices
         A_rows, A_cols, A_vals, B_rows, B_cols, B_vals = [], [], [], [], [], []
         wq = np.zeros(nc)
-        w0 = _unit_weights(lay) if free else None
         r0 = 0
         defect_interval = []
         for k, sc in enumerate(lay.schemes):
             frac = 0.5 * (lay.boundaries[k + 1] - lay.boundaries[k])   # d tau / d xi
             if free:
-                frac = 1.0        # applied symbolically (fc_sym) below
+                frac = 1.0        # applied symbolically (half_len) below
             ids, cids = lay.interval_points[k], lay.interval_colloc[k]
             nd = sc.A.shape[0]
             ra, ca_ = np.nonzero(sc.A)
@@ -420,7 +429,9 @@ class Transcription:
         Ag = ca.DM.triplet(A_rows, A_cols, ca.DM(A_vals), nd_total, npts) if A_vals else ca.DM(nd_total, npts)
         Bg = ca.DM.triplet(B_rows, B_cols, ca.DM(B_vals), nd_total, nc) if B_vals else ca.DM(nd_total, nc)
         if free:
-            defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc * ca.repmat(fc_sym.T, nx, 1), Bg.T)
+            # each defect row belongs to one interval: scale its B term by that interval's length
+            frac_rows = half_len[np.asarray(defect_interval, int).tolist()].T    # 1 x nd_total
+            defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc, Bg.T) * ca.repmat(frac_rows, nx, 1)
         else:
             defects = ca.mtimes(X, Ag.T) - half * ca.mtimes(Fc, Bg.T)   # nx x nd_total
         defects = defects / ca.repmat(ca.DM(sx), 1, nd_total)
@@ -469,7 +480,7 @@ class Transcription:
                 lbg.append(np.array([self.min_boundary_gap])); ubg.append(np.array([np.inf]))
                 gsc.append(np.array([1.0]))
                 row += 1
-            wq = _free_quadrature(lay, lay.boundaries)
+            wq = _quadrature(lay, lay.boundaries)
         integral_rows = np.zeros(0, int)
         if model.integral is not None:
             # lo <= int_{t0}^{tf} q dt <= up with the running cost's quadrature
@@ -479,7 +490,7 @@ class Transcription:
                     "to integrate the integral constraints on")
             ni = model.n_integral
             Qc = model.integral.map(nc)(Xc, U, tc, Prep)                # ni x nc
-            Q = half * ca.mtimes(Qc, (ca.DM(w0) * fc_sym) if free else ca.DM(wq))
+            Q = half * ca.mtimes(Qc, wq_sym if free else ca.DM(wq))
             tcg = t0g + (tfg - t0g) * (lay.tau[lay.colloc] + 1) * 0.5
             qv = at_guess(model.integral.map(nc), Xg[:, lay.colloc], Ug, tcg[None, :],
                           np.tile(Pg[:, None], (1, nc))) @ wq * (tfg - t0g) * 0.5
@@ -496,7 +507,7 @@ class Transcription:
             J = J + model.terminal_cost(T0, X[:, 0], TF, X[:, -1], P)
         if model.running_cost is not None and nc:
             Lc = model.running_cost.map(nc)(Xc, U, tc, Prep)          # 1 x nc
-            J = J + half * ca.mtimes(Lc, (ca.DM(w0) * fc_sym) if free else ca.DM(wq))
+            J = J + half * ca.mtimes(Lc, wq_sym if free else ca.DM(wq))
         fn = ca.Function("J", [V], [J])
         f0 = float(fn(x0 / x_scale))
         if not math.isfinite(f0):
@@ -506,12 +517,22 @@ class Transcription:
             )
         fs = objective_scale(f0) if use_scale else 1.0
 
+        f_expr, g_expr, derivatives = J / fs, ca.vertcat(*g_parts), None
+        if not free and bool(self.options.get("structured", True)):
+            st = _structure(model, lay, x_scale, sx, Ag_t=(A_rows, A_cols, A_vals), Bg_t=(B_rows, B_cols, B_vals),
+                            nd=nd_total, wq=wq, gs=gs if path_rows.size else None,
+                            es=es if boundary_rows.size else None, qs=qs if model.integral is not None else None,
+                            rows=row, fs=fs, stf=stf)
+            # f and g stay the expression graph (what every backend evaluates or differentiates
+            # itself); a backend that asks for ``nlp.derivatives`` gets the structure's exact ones
+            derivatives = lambda: st.functions(V)  # noqa: E731 - built when a backend asks
         nlp = NLP(
-            x=V, f=J / fs, g=ca.vertcat(*g_parts),
+            x=V, f=f_expr, g=g_expr,
             lbx=lbx / x_scale, ubx=ubx / x_scale,
             lbg=np.concatenate(lbg), ubg=np.concatenate(ubg),
             x0=x0 / x_scale, x_scale=x_scale, g_scale=np.concatenate(gsc), f_scale=fs,
             meta={"transcription": self.name, "problem": model.name},
+            derivative_functions=derivatives,
         )
         lay.defect_rows, lay.path_rows, lay.boundary_rows = defect_rows, path_rows, boundary_rows
         lay.integral_rows = integral_rows
@@ -611,7 +632,7 @@ class TranscribedProblem:
 
             bnd = np.array(lay.boundaries, float)
             bnd[lay.free_boundaries] = xphys[lay.b_index]
-            quadrature = _free_quadrature(lay, bnd)
+            quadrature = _quadrature(lay, bnd)
             lay = copy.copy(lay)
             lay.boundaries = bnd
             lay.tau = np.asarray(lay.tau_map @ bnd, float).reshape(-1)
@@ -698,17 +719,117 @@ class TranscribedProblem:
         return sol
 
 
-def _unit_weights(lay: Layout) -> np.ndarray:
-    """Quadrature weights per collocation point on unit intervals (summed where points are shared)."""
-    w0 = np.zeros(len(lay.colloc))
-    for k, sc in enumerate(lay.schemes):
-        np.add.at(w0, lay.interval_colloc[k], sc.weights)
-    return w0
+def _structure(model: ProblemModel, lay: Layout, x_scale: np.ndarray, sx: np.ndarray, Ag_t, Bg_t, nd: int,
+               wq: np.ndarray, gs, es, qs, rows: int, fs: float, stf: float):
+    """The NLP of a fixed mesh as :class:`transcriptions.structure.NLPStructure`.
+
+    At the collocation points, pointwise functions of ``z = [x, u, p, t0, tf, tau]``
+    (physical): ``[h f, g, h q]`` for the constraints and ``h L`` for the objective, with
+    ``h = (tf - t0)/2`` and ``t = t0 + h (tau + 1)``; once, functions of
+    ``[t0, x0, tf, xf, p]``: ``e`` and ``Phi``; the defects' ``A`` part, the time order
+    row and all scalings in the constant matrices.  The rows are those of the
+    transcription's own assembly.
+    """
+    import scipy.sparse as sps
+
+    from .structure import NLPStructure, Pointwise, Structure
+
+    nx, nu, npar, nc = model.nx, model.nu, model.np_, len(lay.colloc)
+    ng, ni = model.n_path if model.path is not None else 0, model.n_integral if model.integral is not None else 0
+    nE = model.n_boundary if model.boundary is not None else 0
+    n = lay.n
+    T0i, TFi = lay.t0_index, lay.tf_index
+    tscale = (x_scale[T0i] if T0i is not None else 0.0, x_scale[TFi] if TFi is not None else 0.0)
+
+    def pointwise(name, outs):
+        """A function of z = [x, u, p, t0, tf, tau] from ``outs(x, u, t, p, h)``."""
+        z = ca.SX.sym("z", nx + nu + npar + 3)
+        x, u, p = z[:nx], z[nx:nx + nu], z[nx + nu:nx + nu + npar]
+        t0, tf, tau = z[nx + nu + npar], z[nx + nu + npar + 1], z[nx + nu + npar + 2]
+        h = (tf - t0) * 0.5
+        return ca.Function(name, [z], [ca.vertcat(*outs(x, u, t0 + h * (tau + 1.0), p, h))])
+
+    def boundary_fn(name, out):
+        zb = ca.SX.sym("zb", 2 + 2 * nx + npar)
+        return ca.Function(name, [zb], [out(zb[0], zb[1:1 + nx], zb[1 + nx], zb[2 + nx:2 + 2 * nx], zb[2 + 2 * nx:])])
+
+    def time_entry(zr, zc, zv, z0, k, index, fixed, scale):
+        if index is None:
+            z0[k] = fixed
+        else:
+            zr.append(k); zc.append(index); zv.append(scale)
+
+    # the points' arguments (the same for every pointwise function)
+    nz = nx + nu + npar + 3
+    zr, zc, zv = [], [], []
+    z0 = np.zeros(nz * nc)
+    for c in range(nc):
+        b, j = nz * c, int(lay.colloc[c])
+        zr += list(range(b, b + nx)); zc += lay.x_index[:, j].tolist(); zv += sx.tolist()
+        if nu:
+            zr += list(range(b + nx, b + nx + nu)); zc += lay.u_index[:, c].tolist()
+            zv += x_scale[lay.u_index[:, c]].tolist()
+        if npar:
+            zr += list(range(b + nx + nu, b + nx + nu + npar)); zc += lay.p_index.tolist()
+            zv += x_scale[lay.p_index].tolist()
+        k = b + nx + nu + npar
+        time_entry(zr, zc, zv, z0, k, T0i, model.t0.fixed, tscale[0])
+        time_entry(zr, zc, zv, z0, k + 1, TFi, model.tf.fixed, tscale[1])
+        z0[k + 2] = lay.tau[j]
+    Z = sps.csc_matrix((zv, (zr, zc)), shape=(nz * nc, n))
+    nb = 2 + 2 * nx + npar
+    zr, zc, zv = [], [], []
+    zb0 = np.zeros(nb)
+    time_entry(zr, zc, zv, zb0, 0, T0i, model.t0.fixed, tscale[0])
+    zr += list(range(1, 1 + nx)); zc += lay.x_index[:, 0].tolist(); zv += sx.tolist()
+    time_entry(zr, zc, zv, zb0, 1 + nx, TFi, model.tf.fixed, tscale[1])
+    zr += list(range(2 + nx, 2 + 2 * nx)); zc += lay.x_index[:, -1].tolist(); zv += sx.tolist()
+    if npar:
+        zr += list(range(2 + 2 * nx, nb)); zc += lay.p_index.tolist(); zv += x_scale[lay.p_index].tolist()
+    Zb = sps.csc_matrix((zv, (zr, zc)), shape=(nb, n))
+
+    # constraints: [h f, g, h q] at the points, e once, the defects' A part and the time order row
+    ny = nx + ng + ni
+    phi = pointwise("collocation", lambda x, u, t, p, h: [h * model.dynamics(x, u, t, p)]
+                    + ([model.path(x, u, t, p)] if ng else []) + ([h * model.integral(x, u, t, p)] if ni else []))
+    sr, sc_, sv = [], [], []
+    Br, Bc, Bv = (np.asarray(a) for a in Bg_t)
+    for i in range(nx):                         # defects: - h B F / sx
+        sr += (i + nx * Br).tolist(); sc_ += (ny * Bc + i).tolist(); sv += (-Bv / sx[i]).tolist()
+    for c in range(nc if ng else 0):
+        r0 = nx * nd + ng * c
+        sr += list(range(r0, r0 + ng)); sc_ += list(range(ny * c + nx, ny * c + nx + ng)); sv += (1.0 / gs).tolist()
+    for l in range(ni):                          # the integral rows come last
+        sr += [rows - ni + l] * nc; sc_ += (ny * np.arange(nc) + nx + ng + l).tolist(); sv += (wq / qs[l]).tolist()
+    parts = [Pointwise(phi, nc, Z, z0, sps.csc_matrix((sv, (sr, sc_)), shape=(rows, ny * nc)))] if nc else []
+    if nE:
+        r0 = nx * nd + ng * nc
+        Sb = sps.csc_matrix(((1.0 / es), (np.arange(r0, r0 + nE), np.arange(nE))), shape=(rows, nE))
+        parts.append(Pointwise(boundary_fn("boundary", model.boundary), 1, Zb, zb0, Sb))
+    cr, cc, cv = [], [], []
+    Ar, Ac, Av = (np.asarray(a) for a in Ag_t)
+    for i in range(nx):
+        cr += (i + nx * Ar).tolist(); cc += lay.x_index[i, Ac].tolist(); cv += Av.tolist()
+    if T0i is not None and TFi is not None:
+        r = nx * nd + ng * nc + nE
+        cr += [r, r]; cc += [TFi, T0i]; cv += [tscale[1] / stf, -tscale[0] / stf]
+    con = Structure(n, sps.csc_matrix((cv, (cr, cc)), shape=(rows, n)), np.zeros(rows), parts)
+
+    # objective: h L at the points with the quadrature weights, Phi once; divided by fs
+    parts = []
+    if model.running_cost is not None and nc:
+        phiL = pointwise("running_cost", lambda x, u, t, p, h: [h * model.running_cost(x, u, t, p)])
+        parts.append(Pointwise(phiL, nc, Z, z0, sps.csc_matrix(wq[None, :] / fs)))
+    if model.terminal_cost is not None:
+        parts.append(Pointwise(boundary_fn("terminal_cost", model.terminal_cost), 1, Zb, zb0,
+                               sps.csc_matrix(np.array([[1.0 / fs]]))))
+    obj = Structure(n, sps.csc_matrix((1, n)), np.zeros(1), parts)
+    return NLPStructure(obj, con)
 
 
-def _free_quadrature(lay: Layout, boundaries: np.ndarray) -> np.ndarray:
+def _quadrature(lay: Layout, boundaries: np.ndarray) -> np.ndarray:
     """Quadrature weights in tau of a free-mesh-point layout at the given boundaries."""
-    return _unit_weights(lay) * np.asarray(lay.frac_map @ boundaries, float).reshape(-1)
+    return np.asarray(lay.quad_map @ boundaries, float).reshape(-1)
 
 
 def _sparse(rows, cols, vals, m, n):

@@ -269,8 +269,15 @@ def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.
             "the phases' costs and objective() or give a better guess")
     fs = objective_scale(f0) if scale else 1.0
 
+    mission_J = (mission.objective(E) / fs) if mission.objective is not None else None
+    block_rows = sum(tps[n].nlp.m for n in names)
+    extra = ca.vertcat(*g_parts[len(names):]) if len(g_parts) > len(names) else ca.MX(0, 1)
+    derivatives = None
+    if all(tps[n].nlp.derivatives is not None for n in names):
+        def derivatives():
+            return _composed_derivatives(V, [blocks[n] for n in names], N, fs, extra, mission_J)
     nlp = NLP(
-        x=V, f=J / fs, g=ca.vertcat(*g_parts),
+        x=V, f=J / fs, g=ca.vertcat(*g_parts), derivative_functions=derivatives,
         lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg),
         x0=x0, x_scale=x_scale, g_scale=np.concatenate(gsc), f_scale=fs,
         lam_g0=np.concatenate(lam_g0 + [np.zeros(row - sum(len(x) for x in lam_g0))]) if have_lam else None,
@@ -280,6 +287,40 @@ def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.
     )
     return ComposedProblem(mission, blocks, nlp, shared_index, link_rows, np.asarray(tie, int),
                            event_rows, ends_fun, time.perf_counter() - t_start)
+
+
+def _composed_derivatives(V: ca.MX, blocks: list[Block], N: int, fs: float, extra: ca.MX,
+                          mission_J: ca.MX | None) -> dict[str, ca.Function]:
+    """The composed NLP's exact derivative functions: each block's own (block-diagonal), the
+    mission's rows (links, ties, events) and objective term by AD (they touch the phase ends
+    only, so that is cheap)."""
+    sigma = ca.MX.sym("sigma")
+    m_blocks = sum(b.tp.nlp.m for b in blocks)
+    lam = ca.MX.sym("lam_g", m_blocks + extra.shape[0])
+    f, grads, gs, jacs, hess = ca.MX(0), [], [], [], []
+    for b in blocks:
+        d, nb = b.tp.nlp.derivatives, b.tp.nlp
+        w = float(nb.f_scale) / fs
+        vb = V[b.variables]
+        fb, gradb = d["grad_f"](vb)
+        gb, Jb = d["jac_g"](vb)
+        f = f + w * fb
+        grads.append(w * gradb)
+        gs.append(gb)
+        jacs.append(ca.horzcat(ca.MX(nb.m, b.offset), Jb, ca.MX(nb.m, N - b.offset - nb.n)))
+        hess.append(d["hess_lag"](vb, w * sigma, lam[b.rows]))
+    grad = ca.vertcat(*grads, ca.MX(N - sum(b.n for b in blocks), 1))
+    H = ca.diagcat(*hess, ca.MX(N - sum(b.n for b in blocks), N - sum(b.n for b in blocks)))
+    lag_extra = ca.dot(lam[m_blocks:], extra) if extra.shape[0] else ca.MX(0)
+    if mission_J is not None:
+        f = f + mission_J
+        grad = grad + ca.gradient(mission_J, V)
+        lag_extra = lag_extra + sigma * mission_J
+    H = H + ca.hessian(lag_extra, V)[0]
+    g = ca.vertcat(*gs, extra)
+    J = ca.vertcat(*jacs, ca.jacobian(extra, V)) if extra.shape[0] else ca.vertcat(*jacs)
+    return {"grad_f": ca.Function("grad_f", [V], [f, grad]), "jac_g": ca.Function("jac_g", [V], [g, J]),
+            "hess_lag": ca.Function("hess_lag", [V, sigma, lam], [H])}
 
 
 def _ident(name: str) -> str:

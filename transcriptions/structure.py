@@ -1,0 +1,284 @@
+"""A collocation NLP as linear maps around pointwise SX functions, and its exact derivatives.
+
+Every built-in transcription's objective and constraints have the form
+
+    [f; g](v) = C v + c + sum_k S_k vec(phi_k(Z_k v + z_k))
+
+where each ``phi_k`` is one small SX function applied column by column (at each
+collocation point: the dynamics, path constraints, running cost and integrands;
+once: the boundary functions) and ``C``, ``S_k``, ``Z_k`` are constant sparse
+matrices (the collocation schemes, the quadrature weights and every scaling).
+:class:`Structure` holds that form.  Its value, Jacobian and Lagrangian Hessian are
+built from the SX derivatives of the ``phi_k`` (one point's, mapped over the
+points) and the constant matrices::
+
+    J = C + sum_k S_k blockdiag_j(dphi_k/dz) Z_k
+    H(mu) = sum_k Z_k^T blockdiag_j(d2 (w_j^T phi_k)/dz2) Z_k,   w = S_k^T mu
+
+so no expression graph of the whole NLP is differentiated (what made CasADi's
+AD of the MX skeleton the largest part of an iteration: the quadrotor at LG 30
+spent 0.37 s of 1.29 s in its Jacobian, the expanded SX NLP 0.02 s), and
+nothing is expanded (the set-up stays that of one point's functions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+
+def dm(A) -> ca.DM:
+    """A scipy sparse (or dense numpy) matrix as a sparse CasADi DM (structural zeros dropped)."""
+    A = sp.csc_matrix(A)
+    A.eliminate_zeros()
+    A.sort_indices()
+    s = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.astype(np.int64).tolist(),
+                    A.indices.astype(np.int64).tolist())
+    return ca.DM(s, A.data.astype(float))
+
+
+@dataclass
+class Pointwise:
+    """``phi`` (an SX function of one vector ``z`` (nz) -> ``y`` (ny)) applied at ``N`` points.
+
+    ``Z`` (nz*N x n) and ``z`` (nz*N) give the points' arguments ``Z v + z``
+    (column-stacked); ``S`` (rows x ny*N) takes the stacked values into rows.
+    """
+
+    phi: ca.Function
+    N: int
+    Z: sp.csc_matrix
+    z: np.ndarray
+    S: sp.csc_matrix
+
+    def __post_init__(self):
+        self.nz = int(self.phi.size1_in(0))
+        self.ny = int(self.phi.size1_out(0))
+        self.Z, self.S = sp.csc_matrix(self.Z), sp.csc_matrix(self.S)
+        self._Z, self._S, self._ZT = dm(self.Z), dm(self.S), dm(self.Z.T)
+
+    @cached_property
+    def jac(self) -> ca.Function:
+        """dphi/dz at one point (SX)."""
+        zs = ca.SX.sym("z", self.nz)
+        return ca.Function(f"{self.phi.name()}_jac", [zs], [ca.jacobian(self.phi(zs), zs)])
+
+    @cached_property
+    def hess(self) -> ca.Function:
+        """d2 (w^T phi)/dz2 at one point (SX)."""
+        zs = ca.SX.sym("z", self.nz)
+        w = ca.SX.sym("w", self.ny)
+        return ca.Function(f"{self.phi.name()}_hess", [zs, w], [ca.hessian(ca.dot(w, self.phi(zs)), zs)[0]])
+
+    def at(self, v: np.ndarray) -> np.ndarray:
+        """The rows' values at a numerical ``v`` (without building any derivative)."""
+        zs = (self.Z @ np.asarray(v, float) + self.z).reshape(self.N, self.nz).T
+        y = np.asarray(self.phi.map(self.N)(zs), float).reshape(-1, order="F")
+        return self.S @ y
+
+    def scale_rows(self, r: np.ndarray) -> None:
+        """Multiply the rows of ``S`` by ``r``."""
+        self.S = sp.csc_matrix(sp.diags(r) @ self.S)
+        self._S = dm(self.S)
+
+    def args(self, v: ca.MX) -> ca.MX:
+        """The points' arguments, nz x N."""
+        return ca.reshape(ca.mtimes(self._Z, v) + ca.DM(self.z), self.nz, self.N)
+
+    @cached_property
+    def _phi_map(self) -> ca.Function:
+        return mapped(self.phi, self.N)
+
+    @cached_property
+    def _jac_map(self) -> ca.Function:
+        return mapped(self.jac, self.N)
+
+    @cached_property
+    def _hess_map(self) -> ca.Function:
+        return mapped(self.hess, self.N)
+
+    def values(self, v: ca.MX) -> ca.MX:
+        return ca.mtimes(self._S, ca.reshape(self._phi_map(self.args(v)), -1, 1))
+
+    # -- derivatives as nonzero maps: J = C + S blk Z and H = Z^T blk Z are linear in
+    # the nonzeros of the mapped blocks, so each is one constant sparse matrix times the stacked
+    # block nonzeros (no sparse-times-sparse product of symbolic matrices per evaluation)
+    def jac_nonzeros(self, v: ca.MX) -> ca.MX:
+        """The nonzeros of the mapped dphi/dz blocks, stacked (N * nnz(block))."""
+        return ca.reshape(self._jac_map(self.args(v)).nz[:], -1, 1)
+
+    def hess_nonzeros(self, v: ca.MX, mu: ca.MX) -> ca.MX:
+        """The nonzeros of the mapped d2 (w^T phi)/dz2 blocks, w = S^T mu, stacked."""
+        w = ca.reshape(ca.mtimes(self._S.T, mu), self.ny, self.N)
+        return ca.reshape(self._hess_map(self.args(v), w).nz[:], -1, 1)
+
+    def jac_terms(self):
+        """``(i, j, value, e)``: entry (i, j) of this part's Jacobian gets ``value`` times the
+        e-th stacked block nonzero (duplicates to be summed)."""
+        r, c = _block_entries(self.jac.sparsity_out(0), self.N, self.ny, self.nz)
+        return _outer_pairs(sp.csr_matrix(self.S.T)[r], sp.csr_matrix(self.Z)[c])
+
+    def hess_terms(self):
+        """``(i, j, value, e)`` of this part's Hessian (both triangles) in the stacked block
+        nonzeros of :meth:`hess_nonzeros`."""
+        r, c = _block_entries(self.hess.sparsity_out(0), self.N, self.nz, self.nz)
+        Zr = sp.csr_matrix(self.Z)
+        return _outer_pairs(Zr[r], Zr[c])
+
+
+#: points per expanded chunk of a mapped function (see :func:`mapped`)
+CHUNK = 32
+
+
+def mapped(fn: ca.Function, N: int, chunk: int | None = None) -> ca.Function:
+    """``fn`` mapped over N points, evaluated at the speed of SX code with a set-up that does not
+    grow with N: ``chunk`` points expanded into one SX function (no per-point call overhead;
+    measured on the hypersensitive's 320 points: 31 us against 106 us for CasADi's serial map),
+    that function mapped serially over the chunks, the remainder expanded on its own."""
+    chunk = CHUNK if chunk is None else int(chunk)
+    if N <= chunk:
+        return fn.map(N).expand()
+    q, r = divmod(N, chunk)
+    inner = fn.map(chunk).expand().map(q)
+    if not r:
+        return inner
+    rest = fn.map(r).expand()
+    k = q * chunk
+    args = [ca.MX.sym(f"a{i}", fn.size1_in(i), N) for i in range(fn.n_in())]
+    outs = [ca.horzcat(a, b) for a, b in zip(inner.call([x[:, :k] for x in args]),
+                                             rest.call([x[:, k:] for x in args]))]
+    return ca.Function(f"{fn.name()}_map{N}", args, outs)
+
+
+def _block_entries(block: ca.Sparsity, N: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns in the block-diagonal matrix of the stacked nonzeros of N mapped blocks."""
+    br, bc = (np.asarray(x, np.int64) for x in block.get_triplet())
+    j = np.repeat(np.arange(N, dtype=np.int64), len(br))
+    return j * rows + np.tile(br, N), j * cols + np.tile(bc, N)
+
+
+def _outer_pairs(A: sp.csr_matrix, B: sp.csr_matrix):
+    """``(i, j, a_ei * b_ej, e)`` for every row e of A and B and every nonzero pair of them."""
+    A, B = sp.csr_matrix(A), sp.csr_matrix(B)
+    a, b = np.diff(A.indptr), np.diff(B.indptr)
+    cnt = a * b
+    e = np.repeat(np.arange(len(a), dtype=np.int64), cnt)
+    p = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    bb = b[e]
+    ia, jb = A.indptr[e] + p // bb, B.indptr[e] + p % bb
+    return A.indices[ia].astype(np.int64), B.indices[jb].astype(np.int64), A.data[ia] * B.data[jb], e
+
+
+def assemble(m: int, n: int, terms: list, nonzeros: list, const=None, upper: bool = False) -> ca.MX:
+    """The sparse MX matrix whose (i, j) entry is ``sum value * nonzeros[e]`` over ``terms``
+    (one ``(i, j, value, e)`` per stacked vector in ``nonzeros``) plus ``const`` (a scipy sparse
+    m x n); ``upper``: the upper triangle only."""
+    I, J, W, E = [], [], [], []
+    off = 0
+    for (i, j, w, e), nz in zip(terms, nonzeros):
+        I.append(i); J.append(j); W.append(w); E.append(e + off)
+        off += int(nz.shape[0])
+    I, J, W, E = (np.concatenate(x) if x else np.zeros(0, t) for x, t in
+                  ((I, np.int64), (J, np.int64), (W, float), (E, np.int64)))
+    if const is not None:
+        C = sp.coo_matrix(const)
+        ci, cj, cv = C.row.astype(np.int64), C.col.astype(np.int64), C.data
+    else:
+        ci = cj = np.zeros(0, np.int64); cv = np.zeros(0)
+    if upper:
+        keep = I <= J; I, J, W, E = I[keep], J[keep], W[keep], E[keep]
+        keep = ci <= cj; ci, cj, cv = ci[keep], cj[keep], cv[keep]
+    keys = J * m + I
+    ckeys = cj * m + ci
+    uk = np.unique(np.concatenate([keys, ckeys]))
+    spars = ca.Sparsity.triplet(m, n, (uk % m).tolist(), (uk // m).tolist())
+    M = sp.csr_matrix((W, (np.searchsorted(uk, keys), E)), shape=(len(uk), off))
+    c = np.zeros(len(uk))
+    np.add.at(c, np.searchsorted(uk, ckeys), cv)
+    nz = ca.mtimes(dm(M), ca.vertcat(*nonzeros)) if off else ca.MX(len(uk), 1)
+    return ca.MX(spars, nz + ca.DM(c))
+
+
+@dataclass
+class Structure:
+    """``C v + c + sum_k parts[k]`` (see the module docstring)."""
+
+    n: int
+    C: sp.csc_matrix
+    c: np.ndarray
+    parts: list[Pointwise] = field(default_factory=list)
+
+    @property
+    def rows(self) -> int:
+        return int(self.C.shape[0])
+
+    def at(self, v: np.ndarray) -> np.ndarray:
+        """The rows' values at a numerical ``v``."""
+        out = self.C @ np.asarray(v, float) + self.c
+        for p in self.parts:
+            out = out + p.at(v)
+        return out
+
+    def scale_rows(self, r: np.ndarray) -> None:
+        """Multiply every row by ``r`` (e.g. the objective row by ``1 / f_scale``)."""
+        self.C = sp.csc_matrix(sp.diags(r) @ self.C)
+        self.c = self.c * r
+        for p in self.parts:
+            p.scale_rows(r)
+
+    def values(self, v: ca.MX) -> ca.MX:
+        out = ca.mtimes(dm(self.C), v) + ca.DM(self.c)
+        for p in self.parts:
+            out = out + p.values(v)
+        return out
+
+    def jacobian(self, v: ca.MX) -> ca.MX:
+        J = ca.MX(dm(self.C))
+        for p in self.parts:
+            J = J + p.jacobian(v)
+        return J
+
+    def hessian(self, v: ca.MX, mu: ca.MX) -> ca.MX:
+        H = ca.MX(self.n, self.n)
+        for p in self.parts:
+            H = H + p.hessian(v, mu)
+        return H
+
+
+
+@dataclass
+class NLPStructure:
+    """The objective and the constraints of an NLP, each a :class:`Structure` (1 and m rows)."""
+
+    f: Structure
+    g: Structure
+
+    def functions(self, v: ca.MX) -> dict[str, ca.Function]:
+        """The exact derivative functions of the NLP in the variables ``v`` (scaled units).
+
+        ``grad_f(x) -> (f, grad)``, ``jac_g(x) -> (g, jac)``,
+        ``hess_lag(x, sigma, lam_g) -> H`` (the full symmetric Hessian of
+        ``sigma f + lam_g^T g``).
+        """
+        sigma = ca.MX.sym("sigma")
+        lam = ca.MX.sym("lam_g", self.g.rows)
+        n = self.f.n
+
+        def jac(st: Structure) -> ca.MX:
+            return assemble(st.rows, n, [p.jac_terms() for p in st.parts],
+                            [p.jac_nonzeros(v) for p in st.parts], const=st.C)
+
+        hp = [(p, sigma) for p in self.f.parts] + [(p, lam) for p in self.g.parts]
+        hterms = [p.hess_terms() for p, _ in hp]
+        hnz = [p.hess_nonzeros(v, mu) for p, mu in hp]
+        return {
+            "grad_f": ca.Function("grad_f", [v], [self.f.values(v), jac(self.f).T]),
+            "jac_g": ca.Function("jac_g", [v], [self.g.values(v), jac(self.g)]),
+            "hess_lag": ca.Function("hess_lag", [v, sigma, lam], [assemble(n, n, hterms, hnz)]),
+            "hess_lag_triu": ca.Function("hess_lag_triu", [v, sigma, lam],
+                                         [assemble(n, n, hterms, hnz, upper=True)]),
+        }
