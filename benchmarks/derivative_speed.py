@@ -4,17 +4,20 @@ Usage::
 
     python benchmarks/derivative_speed.py [--problems all|name,...] [--repeat 3] [--json out.json]
 
-For each problem (its default method; the quadrotor at LG 30 nodes) the NLP is built once
-(``set-up``: compile + transcribe) and solved by IPOPT (exact Hessian, tol 1e-8) in three forms,
+For each problem (its default method; the quadrotor at LG 30 nodes) the NLP is built
+(``build``: compile + transcribe) and solved by IPOPT (exact Hessian, tol 1e-8) in three forms,
 interleaved ``repeat`` times (best of):
 
-* ``ocpkit``: the NLP as the transcription builds it (MX skeleton around SX functions);
-* ``expanded``: ``nlp.expanded()`` (the whole graph as SX), its expansion time reported apart;
-* ``nlpsol-expand``: the ocpkit NLP with IPOPT's ``expand=True`` (CasADi expands at set-up).
+* ``AD`` (before): the MX skeleton around SX functions (transcription option
+  ``structured=False``), its derivatives by CasADi's AD of the graph;
+* ``structured`` (after, the default): the same NLP with the exact derivative functions of
+  :mod:`transcriptions.structure`, as the IPOPT backend passes them (``grad_f``, ``jac_g``,
+  ``hess_lag``);
+* ``expanded``: ``nlp.expanded()`` (the whole graph as SX), its expansion time reported apart.
 
 Reported per form: the derivative set-up (``nlpsol`` construction), the solve, IPOPT's iterations
-and the time per iteration; the ratio ocpkit / expanded of the time per iteration is the figure
-issue #20 asks to bring within 1.1.
+and the time per iteration; the ratio structured / expanded of the time per iteration is the
+figure issue #20 asks to bring within 1.1.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.t
         "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 3000}
 
 
-def build(name: str):
+def build(name: str, structured: bool = True):
     """(nlp, set-up seconds, method label) of a library problem's default method."""
     problem = ocp.registry.get("problems", name)()
     if name == "quadrotor":
@@ -43,12 +46,18 @@ def build(name: str):
         t, n, k, m, opts = default_method(problem, None, None, None, None, None)
     t0 = time.perf_counter()
     model = ocp.compile_problem(problem)
-    tp = resolve_transcription(t, n, k, m).transcribe(model)
+    tp = resolve_transcription(t, n, k, m, {"structured": structured}).transcribe(model)
     return tp.nlp, time.perf_counter() - t0, f"{t} {n} x {k if m is None else len(m)}"
 
 
 def solve(x, f, g, nlp, extra=None) -> dict:
     t = time.perf_counter()
+    if extra == "exact":
+        from solvers.ipopt import exact_derivatives, exact_problem
+
+        extra = exact_derivatives(nlp)
+        pr = exact_problem(nlp)
+        x, f, g = pr["x"], pr["f"], pr["g"]
     S = ca.nlpsol("s", "ipopt", {"x": x, "f": f, "g": g}, {**OPTS, **(extra or {})})
     t_setup = time.perf_counter() - t
     t = time.perf_counter()
@@ -64,34 +73,40 @@ def run(names, repeat: int) -> list[dict]:
     rows = []
     for name in names:
         nlp, t_build, label = build(name)
+        ad, t_build_ad, _ = build(name, structured=False)
         t = time.perf_counter()
-        ex = nlp.expanded()
+        ex = ad.expanded()
         t_expand = time.perf_counter() - t
         best: dict[str, dict] = {}
         for _ in range(repeat):
-            for form, args, extra in (("ocpkit", (nlp.x, nlp.f, nlp.g), None),
-                                      ("expanded", (ex.x, ex.f, ex.g), None),
-                                      ("nlpsol-expand", (nlp.x, nlp.f, nlp.g), {"expand": True})):
-                r = solve(*args, nlp, extra)
+            for form, q, extra in (("AD", ad, None), ("structured", nlp, "exact"), ("expanded", ex, None)):
+                t = time.perf_counter()
+                r = solve(q.x, q.f, q.g, nlp if form == "structured" else ad, extra)
+                if form == "structured":
+                    r["setup"] = time.perf_counter() - t - r["solve"]     # derivative functions included
                 if form not in best or r["solve"] + r["setup"] < best[form]["solve"] + best[form]["setup"]:
                     best[form] = r
-        o, e = best["ocpkit"], best["expanded"]
+        s, e = best["structured"], best["expanded"]
         rows.append({"problem": name, "method": label, "n": nlp.n, "m": nlp.m, "build": t_build,
-                     "expand": t_expand, **{f"{k}_{form}": v for form, r in best.items() for k, v in r.items()},
-                     "ratio_per_iteration": o["per_iteration"] / e["per_iteration"]})
+                     "build_AD": t_build_ad, "expand": t_expand,
+                     **{f"{k}_{form}": v for form, r in best.items() for k, v in r.items()},
+                     "ratio_per_iteration": s["per_iteration"] / e["per_iteration"],
+                     "ratio_before": best["AD"]["per_iteration"] / e["per_iteration"]})
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    out = ["| problem (method, n) | build [s] | expand [s] | nlpsol set-up ocpkit / expanded / expand=True [s] | "
-           "iterations | per iteration ocpkit / expanded / expand=True [ms] | ratio ocpkit / expanded |",
+    out = ["| problem (method, n) | build AD / structured [s] | expand [s] | nlpsol set-up AD / structured / "
+           "expanded [s] | iterations AD / structured / expanded | per iteration AD / structured / expanded [ms] | "
+           "ratio to expanded: before (AD) / after (structured) |",
            "|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(
-            f"| {r['problem']} ({r['method']}, {r['n']}) | {r['build']:.3f} | {r['expand']:.3f} | "
-            f"{r['setup_ocpkit']:.3f} / {r['setup_expanded']:.3f} / {r['setup_nlpsol-expand']:.3f} | "
-            f"{r['iterations_ocpkit']} | {1e3 * r['per_iteration_ocpkit']:.2f} / {1e3 * r['per_iteration_expanded']:.2f}"
-            f" / {1e3 * r['per_iteration_nlpsol-expand']:.2f} | {r['ratio_per_iteration']:.2f} |")
+            f"| {r['problem']} ({r['method']}, {r['n']}) | {r['build_AD']:.3f} / {r['build']:.3f} | {r['expand']:.3f} | "
+            f"{r['setup_AD']:.3f} / {r['setup_structured']:.3f} / {r['setup_expanded']:.3f} | "
+            f"{r['iterations_AD']} / {r['iterations_structured']} / {r['iterations_expanded']} | "
+            f"{1e3 * r['per_iteration_AD']:.2f} / {1e3 * r['per_iteration_structured']:.2f} / "
+            f"{1e3 * r['per_iteration_expanded']:.2f} | {r['ratio_before']:.2f} / {r['ratio_per_iteration']:.2f} |")
     return "\n".join(out)
 
 
@@ -111,7 +126,9 @@ def main(argv=None) -> None:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)
     ratios = np.array([r["ratio_per_iteration"] for r in rows])
-    print(f"\nper-iteration ratio ocpkit / expanded: max {ratios.max():.2f}, geometric mean "
+    before = np.array([r["ratio_before"] for r in rows])
+    print(f"\nper-iteration ratio to the expanded NLP: before (AD) max {before.max():.2f}, geometric mean "
+          f"{np.exp(np.log(before).mean()):.2f}; after (structured) max {ratios.max():.2f}, geometric mean "
           f"{np.exp(np.log(ratios).mean()):.2f}")
 
 

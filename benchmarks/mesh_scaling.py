@@ -1,6 +1,7 @@
 """How NLP build time, solve time and memory grow with the mesh; warm vs cold mesh refinement.
 
-Part 1 solves the quadrotor (condition I, omega_max 750) with LG on uniform
+Part 1 solves the quadrotor (condition I, omega_max 750; or ``--problem hypersensitive``
+(5b) or ``orbit-raising``) with LG on uniform
 multi-interval meshes of ``--degree`` points per interval, from 100 to 2000
 total collocation points, each size in a fresh subprocess (so the peak
 resident memory, ``resource.getrusage``, belongs to that size alone), and fits
@@ -34,19 +35,32 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None) -> dict:
+#: the problems of part 1: name -> (constructor, label)
+SCALING_PROBLEMS = {
+    "quadrotor": ("problems.quadrotor:Quadrotor", {}, "quadrotor condition I"),
+    "hypersensitive": ("problems.hypersensitive:Hypersensitive", {"variant": "5b"},
+                       "hypersensitive 5b (tf = 50, J* = 1.3308069049)"),
+    "orbit-raising": ("problems.orbit_raising:OrbitRaising", {}, "orbit raising (r(tf)* = 1.5252777)"),
+}
+
+
+def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None,
+          problem: str = "quadrotor") -> dict:
     import resource
     import tracemalloc
 
-    import ocp
+    import importlib
+
     from ocp.model import compile_problem
-    from problems.quadrotor import Quadrotor
     from solvers.ipopt import Ipopt
     from transcriptions.lg import LG
 
-    model = compile_problem(Quadrotor())
+    path, kwargs, _ = SCALING_PROBLEMS[problem]
+    mod, cls = path.split(":")
+    model = compile_problem(getattr(importlib.import_module(mod), cls)(**kwargs))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     K = nodes // degree
+    LG(nodes=degree, intervals=2).transcribe(model)     # warm-up: first-call costs are not growth
     tracemalloc.start()
     t, c = time.perf_counter(), time.process_time()
     tp = LG(nodes=degree, intervals=K).transcribe(model)
@@ -69,7 +83,7 @@ def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None
             "solve_cpu_per_iteration_s": solve_cpu / max(res.iterations, 1),
             "solve_s": res.solve_time, "iterations": res.iterations,
             "per_iteration_s": res.solve_time / max(res.iterations, 1),
-            "tf": sol.tf, "status": res.status, "rss_delta_mb": (rss1 - rss0) / 1024.0,
+            "tf": sol.tf, "objective": sol.objective, "status": res.status, "rss_delta_mb": (rss1 - rss0) / 1024.0,
             "rss_peak_mb": rss1 / 1024.0, "build_python_peak_mb": py_peak / 2**20}
 
 
@@ -79,14 +93,14 @@ def fit(x, y) -> float:
     return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
-def scaling(sizes, degree, pivot_order, pivtol=None):
+def scaling(sizes, degree, pivot_order, pivtol=None, problem="quadrotor"):
     rows = []
     for n in sizes:
         # one thread: CPU time of spinning BLAS/OpenMP threads on a shared machine is not work
         env = dict(os.environ, PYTHONPATH=ROOT, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                    MKL_NUM_THREADS="1")
         out = subprocess.run([sys.executable, __file__, "--child", str(n), "--degree", str(degree),
-                              "--pivot-order", str(pivot_order)]
+                              "--pivot-order", str(pivot_order), "--problem", problem]
                              + ([] if pivtol is None else ["--pivtol", repr(pivtol)]),
                              capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -95,7 +109,8 @@ def scaling(sizes, degree, pivot_order, pivtol=None):
               f"jac nnz {r['jac_nnz']:7d}  hess nnz {r['hess_nnz']:6d}  build {r['build_s']:.3f} s  "
               f"solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU ({r['iterations']} it, "
               f"{r['solve_cpu_per_iteration_s'] * 1e3:.1f} ms CPU/it)  "
-              f"RSS +{r['rss_delta_mb']:.0f} MB  tf {r['tf']:.5f} ({r['status']})", flush=True)
+              f"RSS +{r['rss_delta_mb']:.0f} MB (peak {r['rss_peak_mb']:.0f} MB)  tf {r['tf']:.5f}  "
+              f"objective {r['objective']:.10g} ({r['status']})", flush=True)
     x = [r["nodes"] for r in rows]
     print("\nfitted exponents p in quantity ~ nodes^p (target <= 1.2):")
     for key in ("n_variables", "jac_nnz", "hess_nnz", "build_s", "build_cpu_s", "derivatives_s", "solve_s",
@@ -147,6 +162,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--child", type=int, default=None)
     ap.add_argument("--degree", type=int, default=5)
+    ap.add_argument("--problem", default="quadrotor", choices=sorted(SCALING_PROBLEMS),
+                    help="part 1's problem (hypersensitive: variant 5b, to 20,000 points in docs/benchmarks.md)")
+    ap.add_argument("--json", default=None, help="write part 1's rows to this file")
     ap.add_argument("--sizes", default="100,200,500,1000,2000")
     ap.add_argument("--pivtol", type=float, default=None,
                     help="IPOPT mumps_pivtol (default: IPOPT's 1e-6); 1e-8 removes most of the superlinear cost")
@@ -159,12 +177,15 @@ def main(argv=None):
     ap.add_argument("--scheme", default="ph", choices=["ph", "switch"], help="refinement scheme of the warm/cold runs")
     a = ap.parse_args(argv)
     if a.child is not None:
-        print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol)))
+        print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol, a.problem)))
         return
     if not a.skip_scaling:
-        print(f"quadrotor condition I, LG {a.degree} points per interval, IPOPT mumps_pivot_order "
+        print(f"{SCALING_PROBLEMS[a.problem][2]}, LG {a.degree} points per interval, IPOPT mumps_pivot_order "
               f"{a.pivot_order}, mumps_pivtol {a.pivtol or 'default'} (one subprocess per size)")
-        scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol)
+        rows = scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol, a.problem)
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump(rows, fh, indent=1)
     if not a.skip_warm:
         print("\nph refinement: warm vs cold starts (same run)")
         warm_vs_cold(a.mesh_tol, a.max_mesh_iter, a.scheme)
