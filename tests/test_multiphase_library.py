@@ -150,11 +150,13 @@ def test_quadrotor_waypoints_refuse_a_waypoint_outside_the_box():
 @pytest.mark.slow
 def test_quadrotor_waypoints_on_the_single_phase_optimum_reproduce_its_final_time():
     """Waypoints on the refined single-phase optimum's path (at tf/3 and 2 tf/3): that path is
-    feasible for the three legs and the legs only add constraints, so the three-leg optimum
-    is the same path.  Both refined the way docs/mesh-refinement.md recommends for the
-    quadrotor (LG, tolerance 1e-6, control regularization 1e-2).  Measured: tf 12.5641831
-    (single) vs 12.5641854 (legs), rel 1.8e-7; J 12.63853173 vs 12.63853243, rel 5.5e-8; the
-    tf of the last mesh iterations moves by up to 2e-6 relative (the mesh error)."""
+    feasible for the three legs, so the three-leg optimum is that path or a better nearby local
+    optimum (the quadrotor has several within 1e-3 of each other, docs/quadrotor.md), never a
+    worse one.  Both refined the way docs/mesh-refinement.md recommends for the quadrotor (LG,
+    tolerance 1e-6, control regularization 1e-2).  Measured before the constraint-aware mesh
+    estimate (issue 17): tf 12.5641831 (single) vs 12.5641854 (legs), rel 1.8e-7; after it the
+    legs' refinement lands on a better local optimum: tf 12.5642 (single) vs 12.5624 (legs),
+    J 12.63853 vs 12.63713 (legs lower by 1.1e-4 relative)."""
     from problems.quadrotor import Quadrotor
     from problems.quadrotor_waypoints import QuadrotorWaypoints
 
@@ -166,8 +168,10 @@ def test_quadrotor_waypoints_on_the_single_phase_optimum_reproduce_its_final_tim
     w1, w2 = (tuple(float(at[n][i]) for n in "xyz") for i in (0, 1))
     sol = ocp.solve(QuadrotorWaypoints(waypoint1=w1, waypoint2=w2), **refine)
     assert sol.success, sol.message
-    assert _rel(sol.final_time, tf) <= 5e-6
-    assert _rel(sol.objective, single.objective) <= 1e-6
-    # the legs end where the single-phase path passes the waypoints
-    assert sol.phases["leg1"].tf == pytest.approx(tf / 3.0, rel=1e-4)
-    assert sol.phases["leg2"].tf == pytest.approx(2.0 * tf / 3.0, rel=1e-4)
+    # not worse than the single-phase path it contains, and on a neighbouring optimum of it
+    assert sol.objective <= single.objective * (1 + 1e-6)
+    assert _rel(sol.objective, single.objective) <= 1e-3
+    assert _rel(sol.final_time, tf) <= 1e-3
+    # the legs end near where the single-phase path passes the waypoints
+    assert sol.phases["leg1"].tf == pytest.approx(tf / 3.0, rel=2e-3)
+    assert sol.phases["leg2"].tf == pytest.approx(2.0 * tf / 3.0, rel=2e-3)
