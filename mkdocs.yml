@@ -72,7 +72,7 @@ nav:
       - Overview and measurements: backends.md
       - IPOPT: algorithms/ipopt.md
       - SciPy SLSQP: algorithms/slsqp.md
-      - SQP with OSQP: algorithms/sqp.md
+      - SQP (MUMPS steps): algorithms/sqp.md
       - Pyomo: algorithms/pyomo.md
       - Sequential convex programming: algorithms/scp.md
       - Pyomo and SCP in detail: backend-pyomo-scp.md
