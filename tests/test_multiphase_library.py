@@ -150,13 +150,16 @@ def test_quadrotor_waypoints_refuse_a_waypoint_outside_the_box():
 @pytest.mark.slow
 def test_quadrotor_waypoints_on_the_single_phase_optimum_reproduce_its_final_time():
     """Waypoints on the refined single-phase optimum's path (at tf/3 and 2 tf/3): that path is
-    feasible for the three legs, so the three-leg optimum is that path or a better nearby local
-    optimum (the quadrotor has several within 1e-3 of each other, docs/quadrotor.md), never a
-    worse one.  Both refined the way docs/mesh-refinement.md recommends for the quadrotor (LG,
-    tolerance 1e-6, control regularization 1e-2).  Measured before the constraint-aware mesh
-    estimate (issue 17): tf 12.5641831 (single) vs 12.5641854 (legs), rel 1.8e-7; after it the
-    legs' refinement lands on a better local optimum: tf 12.5642 (single) vs 12.5624 (legs),
-    J 12.63853 vs 12.63713 (legs lower by 1.1e-4 relative)."""
+    feasible for the three legs, so started on it the legs reproduce it (within the mesh
+    error), and from their own guess they reach it or a better nearby local optimum (the
+    quadrotor has several within 1e-3 of each other, docs/quadrotor.md), never a worse one.
+    Both refined the way docs/mesh-refinement.md recommends for the quadrotor (LG, tolerance
+    1e-6, control regularization 1e-2).  Measured: from the default guess, before the
+    constraint-aware mesh estimate (issue 17), tf 12.5641831 (single) vs 12.5641854 (legs); after
+    it the legs land on a better optimum, tf 12.5642 vs 12.5624, J 12.63853 vs 12.63713.  The
+    legs' refinement now stops at 10 mesh iterations with error estimates 5.2e-4 (started on the
+    path) and 1.3e-4 (own guess) above the 1e-6 tolerance (the estimate sees between-node
+    violations since issue 17); started on the path, tf still agrees to 5e-6."""
     from problems.quadrotor import Quadrotor
     from problems.quadrotor_waypoints import QuadrotorWaypoints
 
@@ -166,12 +169,24 @@ def test_quadrotor_waypoints_on_the_single_phase_optimum_reproduce_its_final_tim
     tf = single.tf
     at = single.interpolate(np.array([tf / 3.0, 2.0 * tf / 3.0]))["states"]
     w1, w2 = (tuple(float(at[n][i]) for n in "xyz") for i in (0, 1))
-    sol = ocp.solve(QuadrotorWaypoints(waypoint1=w1, waypoint2=w2), **refine)
+    mission = QuadrotorWaypoints(waypoint1=w1, waypoint2=w2)
+
+    # started on the single-phase path, cut at the waypoints
+    def leg(a, b):
+        t = np.linspace(a, b, 61)
+        v = single.interpolate(t)
+        return {"t": t, "t0": a, "tf": b, "states": v["states"], "controls": v["controls"]}
+
+    guess = {"leg1": leg(0.0, tf / 3.0), "leg2": leg(tf / 3.0, 2.0 * tf / 3.0), "leg3": leg(2.0 * tf / 3.0, tf)}
+    on = ocp.solve(mission, guess=guess, **refine)
+    assert on.success, on.message
+    assert _rel(on.final_time, tf) <= 5e-6
+    assert _rel(on.objective, single.objective) <= 1e-6
+    assert on.phases["leg1"].tf == pytest.approx(tf / 3.0, rel=1e-4)
+    assert on.phases["leg2"].tf == pytest.approx(2.0 * tf / 3.0, rel=1e-4)
+
+    # from the mission's own guess: not worse than the single-phase path it contains
+    sol = ocp.solve(mission, **refine)
     assert sol.success, sol.message
-    # not worse than the single-phase path it contains, and on a neighbouring optimum of it
     assert sol.objective <= single.objective * (1 + 1e-6)
-    assert _rel(sol.objective, single.objective) <= 1e-3
     assert _rel(sol.final_time, tf) <= 1e-3
-    # the legs end near where the single-phase path passes the waypoints
-    assert sol.phases["leg1"].tf == pytest.approx(tf / 3.0, rel=2e-3)
-    assert sol.phases["leg2"].tf == pytest.approx(2.0 * tf / 3.0, rel=2e-3)
