@@ -61,12 +61,15 @@ def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     K = nodes // degree
     LG(nodes=degree, intervals=2).transcribe(model)     # warm-up: first-call costs are not growth
+    # the Python peak of a traced build (tracemalloc slows Python down many times), then the
+    # timed build untraced
     tracemalloc.start()
+    LG(nodes=degree, intervals=K).transcribe(model)
+    py_peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
     t, c = time.perf_counter(), time.process_time()
     tp = LG(nodes=degree, intervals=K).transcribe(model)
     build, build_cpu = time.perf_counter() - t, time.process_time() - c
-    py_peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
     t = time.perf_counter()
     fn = tp.nlp.functions
     derivs = time.perf_counter() - t

@@ -223,6 +223,23 @@ class Structure:
             out = out + p.at(v)
         return out
 
+    def fold_affine(self) -> None:
+        """Move every part whose ``phi`` is affine into ``C`` and ``c`` (linear dynamics, boundary
+        conditions, linear costs and path rows then cost nothing in the Jacobian or Hessian)."""
+        keep = []
+        for p in self.parts:
+            zs = ca.SX.sym("z", p.nz)
+            J = ca.jacobian(p.phi(zs), zs)
+            if ca.depends_on(J, zs):
+                keep.append(p)
+                continue
+            J0 = sp.csr_matrix(np.array(ca.evalf(J), float))
+            y0 = np.array(p.phi(np.zeros(p.nz)), float).reshape(-1)
+            blk = sp.kron(sp.eye(p.N, format="csr"), J0, format="csr")
+            self.C = sp.csc_matrix(self.C + p.S @ (blk @ p.Z))
+            self.c = self.c + p.S @ (blk @ p.z + np.tile(y0, p.N))
+        self.parts = keep
+
     def scale_rows(self, r: np.ndarray) -> None:
         """Multiply every row by ``r`` (e.g. the objective row by ``1 / f_scale``)."""
         self.C = sp.csc_matrix(sp.diags(r) @ self.C)
@@ -256,6 +273,10 @@ class NLPStructure:
 
     f: Structure
     g: Structure
+
+    def __post_init__(self):
+        self.f.fold_affine()
+        self.g.fold_affine()
 
     def functions(self, v: ca.MX) -> dict[str, ca.Function]:
         """The exact derivative functions of the NLP in the variables ``v`` (scaled units).
