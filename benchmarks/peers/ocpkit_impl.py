@@ -1,86 +1,90 @@
-"""The three comparison problems in ocpkit's API, solved with ``ocp.solve``.
+"""The comparison problems in ocpkit: ``ocp.solve`` on the registered library problems.
 
-Brachistochrone and double integrator are written here as problem classes
-(the library versions live in ``problems/`` once merged; these are stated to
-match the peers' formulations exactly).  The quadrotor is the library's
-``problems/quadrotor.py``.  Time: ``sol.stats["wall_time_s"]`` (build + solve).
+Every problem is ocpkit's library problem of the same name (``problems/``,
+its own bounds, scaling and guess; the guess is also every peer's guess,
+``common.guess``).  Methods: the problem's default transcription (LG for the
+single-phase problems, LGR for the multi-phase ones) on
+
+* ``"p"``: one interval with more nodes,
+* ``"h"``: more uniform intervals of 4 nodes (the hypersensitive problem:
+  graded intervals, ``common.graded_mesh``, finer grading per rung),
+* ``"refine"``: ocpkit's mesh refinement (``mesh_tolerance``, its default
+  switch-aware scheme) from 10 uniform intervals of 4 nodes -- the same start
+  as pycollo's refinement -- with the tolerance falling by 10x per rung; the
+  quadrotor with ``regularization=1e-4`` as docs/mesh-refinement.md
+  recommends for its non-unique control arc.
+
+IPOPT (ocpkit's default backend), tol 1e-8 (1e-8 is also what the peers'
+IPOPT runs use).  Time: ``time.perf_counter`` around problem construction +
+``ocp.solve`` (transcription, backend construction, solve; ``verify=False``).
 """
 
 from __future__ import annotations
 
-import math
-
-import casadi as ca
+import time
 
 import ocp
-from common import BRACH, DI
+from common import HYPER, LIBRARY_NAME, graded_mesh
 
-try:
-    from problems.quadrotor import Quadrotor
-except ImportError:  # pragma: no cover
-    Quadrotor = None
-
-
-class Brachistochrone(ocp.OptimalControlProblem):
-    """Brachistochrone 2b, Dymos convention."""
-
-    name = "peer-brachistochrone"
-    states = [ocp.Variable("x", 0, 10), ocp.Variable("y", 0, 10), ocp.Variable("v", 0, 100)]
-    controls = [ocp.Variable("theta", 0.01, math.pi)]
-    initial = {"x": BRACH["x0"], "y": BRACH["y0"], "v": 0.0}
-    final = {"x": BRACH["xf"], "y": BRACH["yf"]}
-    tf = ocp.FreeTime(lower=0.5, upper=10.0, guess=2.0)
-
-    def dynamics(self, x, u, t, p):
-        g = BRACH["g"]
-        return ca.vertcat(x[2] * ca.sin(u[0]), -x[2] * ca.cos(u[0]), g * ca.cos(u[0]))
-
-    def terminal_cost(self, t0, x0, tf, xf, p):
-        return tf
-
-    def guess(self):
-        return {"t": [0.0, 2.0], "states": {"x": [0, 10], "y": [10, 5], "v": [0, 9.9]},
-                "controls": {"theta": [0.1, 1.75]}}
-
-
-class DoubleIntegrator(ocp.OptimalControlProblem):
-    """Minimum-time double integrator 4a."""
-
-    name = "peer-double-integrator"
-    states = [ocp.Variable("x", -10, 10), ocp.Variable("v", -10, 10)]
-    controls = [ocp.Variable("u", -1, 1)]
-    initial = {"x": 0.0, "v": 0.0}
-    final = {"x": DI["xf"], "v": 0.0}
-    tf = ocp.FreeTime(lower=0.1, upper=10.0, guess=3.0)
-
-    def dynamics(self, x, u, t, p):
-        return ca.vertcat(x[1], u[0])
-
-    def terminal_cost(self, t0, x0, tf, xf, p):
-        return tf
-
-
-#: Meshes tried in order until the tolerance on tf is met: (nodes per interval, intervals).
-LADDERS = {
-    "brachistochrone": [(n, 1) for n in (4, 6, 8, 10, 12, 16, 20, 30)],
-    "quadrotor": [(20, 1), (30, 1), (10, 2), (15, 2), (10, 4), (40, 1), (15, 4)],
-    "double-integrator": [(4, k) for k in (1, 2, 4, 8, 16, 32)],
-}
 NAME = "ocpkit"
+
+P_NODES = (4, 6, 8, 10, 12, 16, 20, 24, 30, 40, 50, 60)
+H_INTERVALS = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128)
+REFINE_TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+#: graded meshes of the hypersensitive problem: (first interval, growth ratio), finer per rung
+GRADINGS = ((2.0, 2.4), (1.0, 2.0), (0.5, 1.8), (0.25, 1.6), (0.15, 1.45), (0.1, 1.35), (0.07, 1.25),
+            (0.05, 1.18))
+
+
+def _ladders(problem: str) -> dict:
+    p = [("p", n, 1) for n in P_NODES]
+    h = [("h", 4, k) for k in H_INTERVALS]
+    refine = [("refine", tol) for tol in REFINE_TOLS]
+    if problem == "hypersensitive":
+        return {"h": [("graded", 4, f, q) for f, q in GRADINGS],
+                "p": [("graded", n, 0.25, 1.6) for n in (3, 4, 5, 6, 8, 10, 12, 16)],
+                "refine": refine}
+    if problem in ("double-integrator", "moon-lander", "goddard"):   # bang-bang / singular: no p family
+        return {"h": h, "refine": refine}
+    return {"p": p, "h": h, "refine": refine}
+
+
+LADDERS = {prob: _ladders(prob) for prob in LIBRARY_NAME}
 
 
 def version() -> str:
     return ocp.__version__
 
 
-def solve(problem: str, mesh: tuple[int, int], tol: float = 1e-8) -> dict:
-    n, k = mesh
-    prob = {"brachistochrone": Brachistochrone, "double-integrator": DoubleIntegrator,
-            "quadrotor": Quadrotor}[problem]()
-    sol = ocp.solve(prob, transcription="lg", nodes=n, intervals=k, solver="ipopt",
-                    options={"tol": tol}, verify=False)
-    return {"tf": sol.final_time, "wall_time_s": sol.stats["wall_time_s"],
-            "iterations": int(sol.stats.get("iterations", 0)),
-            "n_variables": int(sol.stats.get("n_variables", 0)),
-            "n_constraints": int(sol.stats.get("n_constraints", 0)),
-            "method": f"LG {n} nodes x {k} interval(s), IPOPT", "status": sol.status}
+def solve(problem: str, rung: tuple, tol: float = 1e-8) -> dict:
+    kind = rung[0]
+    t0 = time.perf_counter()
+    prob = ocp.registry.get("problems", LIBRARY_NAME[problem])()
+    tr = getattr(getattr(prob, "default_method", None), "transcription", None) or "lg"
+    kw: dict = {"transcription": tr, "solver": "ipopt", "options": {"tol": tol}, "verify": False}
+    if kind == "refine":
+        kw.update(nodes=4, intervals=10, mesh_tolerance=rung[1], max_mesh_iterations=30)
+        if problem == "quadrotor":
+            kw["mesh_options"] = {"regularization": 1e-4}
+        what = f"{tr.upper()} mesh refinement to {rung[1]:g} from 10 x 4"
+    elif kind == "graded":
+        _, n, first, ratio = rung
+        mesh = graded_mesh(HYPER["tf"], first, ratio)
+        kw.update(nodes=n, mesh=mesh)
+        what = f"{tr.upper()} {n} nodes x {len(mesh)} graded intervals (first {first:g}, ratio {ratio:g})"
+    else:
+        _, n, k = rung
+        kw.update(nodes=n, intervals=k)
+        what = f"{tr.upper()} {n} nodes x {k} interval(s)"
+    sol = ocp.solve(prob, **kw)
+    wall = time.perf_counter() - t0
+    st = sol.stats
+    out = {"value": float(sol.objective), "wall_time_s": wall,
+           "iterations": int(st.get("mesh_total_iterations", st.get("iterations", 0)) or 0),
+           "n_variables": int(st.get("n_variables", 0)), "n_constraints": int(st.get("n_constraints", 0)),
+           "method": what + ", IPOPT", "status": sol.status}
+    if kind == "refine":
+        out["mesh_iterations"] = int(st.get("mesh_iterations", 0))
+        out["method"] += (f" ({out['mesh_iterations']} meshes, "
+                          + ("converged" if st.get("mesh_converged") else "not converged") + ")")
+    return out

@@ -2,19 +2,24 @@
 
 Usage::
 
-    python benchmarks/peers/run.py [--problems brachistochrone,quadrotor,double-integrator]
+    python benchmarks/peers/run.py [--problems brachistochrone,quadrotor,...]
                                    [--libraries ocpkit,rockit,pycollo,dymos] [--repeat 3]
-                                   [--out bench-out/peers]
+                                   [--timeout 900] [--out bench-out/peers]
 
 (or ``make peers``).  For every problem and library, in its own subprocess
 (one BLAS thread, the same for every library): import the library (timed
-separately, excluded), then walk that library's mesh ladder (coarse to fine,
-``LADDERS`` in its ``<library>_impl.py``) until the final time is within the
-problem's tolerance of the converged optimum (``common.TOLERANCE``,
-``common.REFERENCE``).  That first mesh is the library's *matched-accuracy*
-method; its solve (setup + solve) is repeated and the fastest repeat is the
-reported wall time.  Ratios are library / ocpkit, measured in this one run.
-Writes ``peers.json`` and ``peers.md`` into ``--out``.
+separately, excluded) and solve the first rung once untimed (warm-up), then walk each *family* of that library's ladder
+(``LADDERS`` in its ``<library>_impl.py``: coarse to fine) and stop the family
+at its *matched* rung: the first rung that passes (solver success and the
+compared value within ``common.TOLERANCE`` of ``common.REFERENCE``) **and
+whose next finer rung passes too** (``common.match_family``).  A family is
+also stopped when a rung costs more than twice the cheapest match found so
+far in another family (a finer rung of it cannot be cheaper), when its share
+of the time budget is spent, or at the end of its ladder.  Each family's
+matched rung is solved again (up to ``--repeat`` times, fastest kept); the
+library's method at matched accuracy is the cheapest of them.  The whole case
+is killed at ``--timeout``; what it measured until then is kept.  Writes
+``peers.json`` and ``peers.md`` into ``--out``.
 """
 
 from __future__ import annotations
@@ -35,63 +40,112 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path[:0] = [str(HERE), str(ROOT)]
 
-from common import PROBLEMS, REFERENCE, REFERENCE_NOTE, TOLERANCE, relative_error  # noqa: E402
+from common import (PROBLEMS, QUANTITY, REFERENCE, REFERENCE_NOTE, TOLERANCE, match_family,  # noqa: E402
+                    passes, relative_error)
 
 LIBRARIES = ("ocpkit", "rockit", "pycollo", "dymos")
+PRUNE = 2.0     # stop a family once a rung costs this many times the cheapest match found so far
 
 
 # ------------------------------------------------------------------ child: one library, one problem
-def child(library: str, problem: str, repeat: int, max_repeat_s: float, partial: str | None = None) -> dict:
-    out: dict = {"library": library, "problem": problem, "rungs": []}
+def _quiet_solve(mod, problem: str, rung) -> dict:
+    with contextlib.redirect_stdout(io.StringIO()):
+        r = mod.solve(problem, tuple(rung))
+    r["rel_error"] = relative_error(r["value"], REFERENCE[problem])
+    return r
+
+
+def child(library: str, problem: str, repeat: int, max_repeat_s: float, budget: float,
+          partial: str | None = None) -> dict:
+    out: dict = {"library": library, "problem": problem, "families": {}}
+    t_start = time.perf_counter()
 
     def save(**extra) -> None:   # progress for the parent, in case this process is killed at the limit
         if partial:
             Path(partial).write_text(json.dumps(dict(out, **extra), default=str))
-    t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             import warnings
 
             warnings.simplefilter("ignore")
             mod = __import__(f"{library}_impl")
-        out["import_time_s"] = time.perf_counter() - t0
+        out["import_time_s"] = time.perf_counter() - t_start
         out["version"] = mod.version()
     except Exception as exc:  # noqa: BLE001 - recorded exactly
         out["status"] = "import failed"
         out["error"] = f"{type(exc).__name__}: {exc}"
         out["traceback"] = traceback.format_exc(limit=6)
         return out
-    ref, tol = REFERENCE[problem], TOLERANCE[problem]
-    matched = None
-    for mesh in mod.LADDERS[problem]:
-        save(running=list(mesh), running_since=time.time())
-        try:
-            with contextlib.redirect_stdout(io.StringIO()):
-                r = mod.solve(problem, tuple(mesh))
-        except Exception as exc:  # noqa: BLE001
-            out["rungs"].append({"mesh": list(mesh), "error": f"{type(exc).__name__}: {exc}"})
-            continue
-        r["mesh"] = list(mesh)
-        r["tf_error"] = relative_error(r["tf"], ref)
-        out["rungs"].append(r)
-        if r["status"] == "optimal" and r["tf_error"] <= tol:
-            matched = r
-            break
-    if matched is None:
-        out["status"] = "tolerance not reached"
-        ok = [r for r in out["rungs"] if "tf" in r]
-        if ok:
-            out["best"] = min(ok, key=lambda r: r["tf_error"])
+    ladders = mod.LADDERS.get(problem)
+    if not ladders:
+        out["status"] = "not stated"
+        out["error"] = f"{library} has no ladder for {problem}"
         return out
-    times = [matched["wall_time_s"]]
-    spent = matched["wall_time_s"]
-    while len(times) < repeat and spent < max_repeat_s:
-        with contextlib.redirect_stdout(io.StringIO()):
-            r = mod.solve(problem, tuple(matched["mesh"]))
-        times.append(r["wall_time_s"])
-        spent += r["wall_time_s"]
-    out["status"] = "ok"
-    out["matched"] = dict(matched, wall_time_s=min(times), wall_times_s=times)
+    if isinstance(ladders, list):
+        ladders = {"mesh": ladders}
+    names = list(ladders)
+    first = ladders[names[0]][0]
+    try:                   # warm-up, untimed: one-time costs (lazy imports, caches) stay out of every rung
+        save(running=["warm-up", list(first)], running_since=time.time())
+        _quiet_solve(mod, problem, first)
+    except Exception:  # noqa: BLE001 - the ladder records the error
+        pass
+    t_start = time.perf_counter()
+    best = None            # cheapest matched wall time so far
+    for i, fam in enumerate(names):
+        f = out["families"][fam] = {"rungs": [], "stopped": "end of ladder"}
+        share = (budget - (time.perf_counter() - t_start)) / (len(names) - i)
+        t_fam = time.perf_counter()
+        for rung in ladders[fam]:
+            if time.perf_counter() - t_fam > share:
+                f["stopped"] = f"time share ({share:.0f} s) spent"
+                break
+            save(running=[fam, list(rung)], running_since=time.time())
+            try:
+                r = _quiet_solve(mod, problem, rung)
+            except Exception as exc:  # noqa: BLE001
+                r = {"error": f"{type(exc).__name__}: {str(exc)[:300]}", "status": "error"}
+            r["rung"] = list(rung)
+            f["rungs"].append(r)
+            k = match_family(f["rungs"], problem)
+            if k is not None:
+                f["matched_index"] = k
+                f["stopped"] = "matched (this rung and the next finer pass)"
+                break
+            if best is not None and r.get("wall_time_s", 0.0) > PRUNE * best:
+                f["stopped"] = f"a rung costs > {PRUNE:g}x the cheapest match ({best:.3g} s)"
+                break
+        if "matched_index" in f:
+            m = dict(f["rungs"][f["matched_index"]])
+            times = [m["wall_time_s"]]
+            spent = m["wall_time_s"]
+            while len(times) < repeat and spent < max_repeat_s:
+                save(running=[fam, m["rung"], "repeat"], running_since=time.time())
+                r = _quiet_solve(mod, problem, m["rung"])
+                times.append(r["wall_time_s"])
+                spent += r["wall_time_s"]
+            f["matched"] = dict(m, wall_time_s=min(times), wall_times_s=times)
+            best = min(best, min(times)) if best is not None else min(times)
+        save()
+    return finish(out, problem)
+
+
+def finish(out: dict, problem: str) -> dict:
+    """The library's result from its families: the cheapest matched rung, else the closest rung."""
+    fams = out.get("families", {})
+    matched = [(fam, f["matched"]) for fam, f in fams.items() if f.get("matched")]
+    if matched:
+        fam, m = min(matched, key=lambda fm: fm[1]["wall_time_s"])
+        out["matched"] = dict(m, family=fam)
+        out.setdefault("status", "ok")
+        return out
+    rungs = [r for f in fams.values() for r in f["rungs"] if r.get("rel_error") is not None]
+    if rungs:
+        out["best"] = min(rungs, key=lambda r: r["rel_error"])
+        unconfirmed = [r for f in fams.values() for r in f["rungs"][-1:] if passes(r, problem)]
+        if unconfirmed:
+            out["unconfirmed"] = min(unconfirmed, key=lambda r: r["wall_time_s"])
+    out.setdefault("status", "tolerance not reached")
     return out
 
 
@@ -103,95 +157,110 @@ def _run_child(library: str, problem: str, args) -> dict:
     partial.parent.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-W", "ignore", str(Path(__file__)), "--child", library, problem,
            "--repeat", str(args.repeat), "--max-repeat-s", str(args.max_repeat_s),
-           "--partial", str(partial)]
+           "--budget", str(0.85 * args.timeout), "--partial", str(partial)]
     t0 = time.perf_counter()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout, env=env)
     except subprocess.TimeoutExpired:
-        res = json.loads(partial.read_text()) if partial.exists() else {}
-        running = res.get("running")
-        since = res.get("running_since")
+        res = json.loads(partial.read_text()) if partial.exists() else {"families": {}}
+        running, since = res.pop("running", None), res.pop("running_since", None)
         res.update({"library": library, "problem": problem, "status": "timeout",
-                    "error": f"no result within the {args.timeout:g} s limit"
-                    + (f"; mesh {running} still solving after {time.time() - since:.0f} s"
-                       if running and since else "")})
+                    "error": f"killed at the {args.timeout:g} s limit"
+                    + (f" while solving {running} ({time.time() - since:.0f} s)" if running and since else "")})
         partial.unlink(missing_ok=True)
+        res = finish(res, problem)
+        res["process_time_s"] = time.perf_counter() - t0
         return res
     partial.unlink(missing_ok=True)
     line = next((ln for ln in reversed(p.stdout.splitlines()) if ln.startswith("{")), None)
     if p.returncode != 0 or line is None:
-        return {"library": library, "problem": problem, "status": "crashed",
+        return {"library": library, "problem": problem, "status": "crashed", "families": {},
                 "error": f"exit status {p.returncode}: {p.stderr[-1500:]}"}
     res = json.loads(line)
     res["process_time_s"] = time.perf_counter() - t0
     return res
 
 
-def _ratio(a, b):
-    return None if a is None or b in (None, 0) else a / b
-
-
 def _fmt(v, f=".3g"):
     return "–" if v is None else format(v, f)
+
+
+def _fastest_peer(rows):
+    peers = [r for r in rows if r["library"] != "ocpkit" and r.get("matched")]
+    return min(peers, key=lambda r: r["matched"]["wall_time_s"]) if peers else None
+
+
+def _rung_line(lib: str, fam: str, g: dict) -> str:
+    if "value" not in g:
+        return f"- {lib} [{fam}] {g.get('rung')}: {g.get('error', g.get('status'))}"
+    extra = f", {g['mesh_iterations']} meshes" if "mesh_iterations" in g else ""
+    return (f"- {lib} [{fam}] {g['method']}: {g['value']:.10g}, rel. error {g['rel_error']:.1e}, "
+            f"{g['wall_time_s']:.3f} s, {g['iterations']} it{extra}, {g['n_variables']} vars, {g['status']}")
 
 
 def report(results: list[dict], meta: dict) -> str:
     lines = ["# Peer comparison (one run)", "",
              f"- {meta['started']} UTC; machine: {meta['machine']}; {meta['cpus']} CPUs "
-             f"(load average at start {meta['load']}); one BLAS thread per process",
+             f"(load average at start {meta['load']}, at the end {meta.get('load_end')}); one BLAS thread per "
+             "process; other jobs shared the machine",
              "- versions: " + ", ".join(f"{k} {v}" for k, v in meta["versions"].items()),
-             "- rule: the first mesh of each library's ladder whose final time is within the tolerance of "
-             "the converged optimum; wall time = setup + solve of that mesh (imports excluded), fastest of "
-             f"up to {meta['repeat']} repeats; ratios are library / ocpkit.", ""]
+             "- rule: in each family of a library's ladder, the first rung that passes (solver success, "
+             "value within the tolerance of the converged optimum) and whose next finer rung passes too; the "
+             "library's method is its cheapest such rung; wall time = setup + solve (imports excluded), "
+             f"fastest of up to {meta['repeat']} repeats; per case limit {meta['timeout']:g} s.", ""]
+    summary = ["## Summary", "",
+               "| problem | tolerance | ocpkit s | fastest peer | peer s | peer / ocpkit | 3x goal |",
+               "|---|---|---|---|---|---|---|"]
+    body = []
     for prob in meta["problems"]:
         rows = [r for r in results if r["problem"] == prob]
         base = next((r.get("matched") for r in rows if r["library"] == "ocpkit"), None)
-        lines += [f"## {prob}", "",
-                  f"converged optimum tf* = {REFERENCE[prob]!r} ({REFERENCE_NOTE[prob]}); "
-                  f"tolerance |tf - tf*| / tf* <= {TOLERANCE[prob]:g}", "",
-                  "| library | method at matched accuracy | tf | rel. error | wall s | wall / ocpkit "
-                  "| iterations (/ ocpkit) | NLP vars (/ ocpkit) | NLP cons (/ ocpkit) |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        fp = _fastest_peer(rows)
+        fpt = fp["matched"]["wall_time_s"] if fp else None
+        body += [f"## {prob}", "",
+                 f"compared value: {QUANTITY[prob]}; converged optimum {REFERENCE[prob]!r} "
+                 f"({REFERENCE_NOTE[prob]}); tolerance |value - ref| / |ref| <= {TOLERANCE[prob]:g}", "",
+                 "| library | method at matched accuracy | value | rel. error | wall s | / fastest peer "
+                 "| / ocpkit | iterations | NLP vars | NLP cons |",
+                 "|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             m = r.get("matched")
             lib = f"{r['library']} {r.get('version', '')}".strip()
             if m is None:
-                best = r.get("best")
-                why = r.get("error") or (
-                    f"best rel. error {best['tf_error']:.2e} ({best['method']}, {best['wall_time_s']:.2f} s)"
-                    if best else "")
-                lines.append(f"| {lib} | **{r['status']}**: {why} | | | | | | | |")
+                best, unc = r.get("best"), r.get("unconfirmed")
+                why = r.get("error") or ""
+                if unc:
+                    why += (f"{'; ' if why else ''}only the last rung tried passed (unconfirmed): {unc['method']}, "
+                            f"{unc['wall_time_s']:.2f} s")
+                elif best:
+                    why += (f"{'; ' if why else ''}closest: {best['method']}, rel. error {best['rel_error']:.1e}, "
+                            f"{best['wall_time_s']:.2f} s, {best['status']}")
+                body.append(f"| {lib} | **{r['status']}**: {why} | | | | | | | | |")
                 continue
-            b = base or {}
-            lines.append(
-                f"| {lib} | {m['method']} | {m['tf']:.8f} | {m['tf_error']:.1e} | {m['wall_time_s']:.3f} | "
-                f"{_fmt(_ratio(m['wall_time_s'], b.get('wall_time_s')), '.2f')} | "
-                f"{m['iterations']} ({_fmt(_ratio(m['iterations'], b.get('iterations')), '.2f')}) | "
-                f"{m['n_variables']} ({_fmt(_ratio(m['n_variables'], b.get('n_variables')), '.2f')}) | "
-                f"{m['n_constraints']} ({_fmt(_ratio(m['n_constraints'], b.get('n_constraints')), '.2f')}) |")
-        peers = [r["matched"]["wall_time_s"] for r in rows if r["library"] != "ocpkit" and r.get("matched")]
-        if base and peers:
-            fastest = min(peers)
-            who = next(r["library"] for r in rows if r.get("matched") and r["library"] != "ocpkit"
-                       and r["matched"]["wall_time_s"] == fastest)
-            sp = fastest / base["wall_time_s"]
-            verdict = ("meets" if sp >= 3 else "misses") + " the 3x goal"
-            if sp < 1:
-                verdict += f"; {who} wins"
-            lines += ["", f"Fastest peer: {who}, {fastest:.3f} s; ocpkit {base['wall_time_s']:.3f} s: "
-                          f"ocpkit is **{sp:.2f}x** faster ({verdict})."]
-        lines.append("")
-        lines.append("<details><summary>every mesh tried</summary>\n")
+            w = m["wall_time_s"]
+            body.append(
+                f"| {lib} | {m['method']} [{m['family']}] | {m['value']:.10g} | {m['rel_error']:.1e} | {w:.3f} | "
+                f"{_fmt(None if fpt is None else w / fpt, '.2f')} | "
+                f"{_fmt(None if not base else w / base['wall_time_s'], '.2f')} | "
+                f"{m['iterations']} | {m['n_variables']} | {m['n_constraints']} |")
+        if base and fp:
+            sp = fpt / base["wall_time_s"]
+            verdict = "met" if sp >= 3 else ("missed" if sp >= 1 else f"missed: {fp['library']} is faster")
+            body += ["", f"Fastest peer: {fp['library']}, {fpt:.3f} s; ocpkit {base['wall_time_s']:.3f} s: "
+                         f"the fastest peer takes **{sp:.2f}x** ocpkit's time (3x goal {verdict})."]
+            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {base['wall_time_s']:.3f} | {fp['library']} | "
+                           f"{fpt:.3f} | {sp:.2f} | {verdict} |")
+        else:
+            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {_fmt(base and base['wall_time_s'], '.3f')} | "
+                           f"{fp['library'] if fp else 'none matched'} | {_fmt(fpt, '.3f')} | – | – |")
+        body += ["", "<details><summary>every rung tried</summary>", ""]
         for r in rows:
-            for g in r.get("rungs", []):
-                if "tf" in g:
-                    lines.append(f"- {r['library']} {g['method']}: tf {g['tf']:.8f}, rel. error "
-                                 f"{g['tf_error']:.1e}, {g['wall_time_s']:.3f} s, {g['iterations']} it, "
-                                 f"{g['status']}")
-                else:
-                    lines.append(f"- {r['library']} mesh {g['mesh']}: {g['error']}")
-        lines += ["", "</details>", ""]
-    return "\n".join(lines) + "\n"
+            for fam, f in r.get("families", {}).items():
+                for g in f["rungs"]:
+                    body.append(_rung_line(r["library"], fam, g))
+                body.append(f"- {r['library']} [{fam}] stopped: {f['stopped']}")
+        body += ["", "</details>", ""]
+    return "\n".join(lines + summary + [""] + body) + "\n"
 
 
 def main(argv=None) -> int:
@@ -201,13 +270,14 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--max-repeat-s", type=float, default=30.0,
                     help="stop repeating once the repeats took this long")
-    ap.add_argument("--timeout", type=float, default=1200.0, help="per library and problem (s)")
+    ap.add_argument("--timeout", type=float, default=900.0, help="per library and problem (s)")
     ap.add_argument("--out", default=str(ROOT / "bench-out" / "peers"))
     ap.add_argument("--child", nargs=2, metavar=("LIBRARY", "PROBLEM"), help=argparse.SUPPRESS)
+    ap.add_argument("--budget", type=float, default=900.0, help=argparse.SUPPRESS)
     ap.add_argument("--partial", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child[0], args.child[1], args.repeat, args.max_repeat_s,
+        print(json.dumps(child(args.child[0], args.child[1], args.repeat, args.max_repeat_s, args.budget,
                                args.partial), default=str))
         return 0
     problems = [p for p in args.problems.split(",") if p]
@@ -216,17 +286,21 @@ def main(argv=None) -> int:
         libraries.insert(0, "ocpkit")
     started = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     results = []
     for prob in problems:
         for lib in libraries:
             t = time.perf_counter()
             r = _run_child(lib, prob, args)
+            r["load_after"] = round(os.getloadavg()[0], 1) if hasattr(os, "getloadavg") else None
             results.append(r)
             m = r.get("matched")
-            print(f"{prob:18s} {lib:8s} {r['status']:22s} "
-                  + (f"{m['method']}: tf {m['tf']:.8f} (err {m['tf_error']:.1e}) {m['wall_time_s']:.3f} s"
-                     if m else r.get("error", "")[:200]) + f"   [{time.perf_counter() - t:.0f} s]",
+            print(f"{prob:24s} {lib:8s} {r['status']:22s} "
+                  + (f"{m['method']}: {m['value']:.10g} (err {m['rel_error']:.1e}) {m['wall_time_s']:.3f} s"
+                     if m else (r.get("error") or "")[:200]) + f"   [{time.perf_counter() - t:.0f} s]",
                   flush=True)
+            (out / "peers.json").write_text(json.dumps({"results": results}, indent=1, default=str))
     versions = {"python": platform.python_version()}
     for r in results:
         if r.get("version"):
@@ -236,11 +310,10 @@ def main(argv=None) -> int:
 
     versions.update({"casadi": casadi.__version__, "numpy": numpy.__version__})
     meta = {"started": started, "machine": platform.platform(), "cpus": os.cpu_count(),
-            "load": None if load is None else round(load, 1), "versions": versions,
-            "repeat": args.repeat, "problems": problems, "libraries": libraries,
-            "tolerance": TOLERANCE, "reference": REFERENCE}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+            "load": None if load is None else round(load, 1),
+            "load_end": round(os.getloadavg()[0], 1) if hasattr(os, "getloadavg") else None,
+            "versions": versions, "repeat": args.repeat, "timeout": args.timeout, "problems": problems,
+            "libraries": libraries, "tolerance": TOLERANCE, "reference": REFERENCE}
     (out / "peers.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1, default=str))
     md = report(results, meta)
     (out / "peers.md").write_text(md)
