@@ -38,10 +38,16 @@ bench: $(STAMP)
 bench-full: $(STAMP)
 	$(VENV)/bin/ocp bench --profile full --jobs 2 --out bench-out/full
 
-# Side-by-side comparison with rockit, pycollo and Dymos (installs the optional [peers] extra).
-peers: $(STAMP)
-	$(PY) -m pip install -q -e '.[peers]'
-	$(PY) benchmarks/peers/run.py --out bench-out/peers
+# Side-by-side comparison with rockit, pycollo and Dymos: the optional [peers] extra goes into a
+# venv of its own (its dependency pins would move the main venv's), long: about 3 hours.
+PEERS_VENV := .venv-peers
+$(PEERS_VENV)/.installed: pyproject.toml
+	test -x $(PEERS_VENV)/bin/python || $(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install -q -e '.[dev,peers]'
+	touch $@
+
+peers: $(PEERS_VENV)/.installed
+	nice $(PEERS_VENV)/bin/python benchmarks/peers/run.py --out bench-out/peers
 
 clean:
-	rm -rf $(VENV) out build bench-out *.egg-info
+	rm -rf $(VENV) $(PEERS_VENV) out build bench-out *.egg-info

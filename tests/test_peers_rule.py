@@ -71,7 +71,7 @@ def test_every_problem_has_a_reference_tolerance_and_an_ocpkit_ladder(problem):
 def test_ocpkit_solves_a_multiphase_rung_at_matched_accuracy():
     import ocpkit_impl
 
-    r = ocpkit_impl.solve("miser3", ("p", 6, 1))
+    r = ocpkit_impl.solve("miser3", ("fixed", None, 6, 1))
     assert r["status"] == "optimal"
     assert common.relative_error(r["value"], common.REFERENCE["miser3"]) < common.TOLERANCE["miser3"]
     assert r["n_variables"] > 0 and r["iterations"] > 0

@@ -22,8 +22,10 @@ Driver: Dymos recommends IPOPT or SNOPT through pyOptSparse, but pyOptSparse
 is not installable from the package index here (``pip install pyoptsparse``:
 "No matching distribution found"), so OpenMDAO's ``ScipyOptimizeDriver``
 (SLSQP) with ``declare_coloring()`` is used, as in Dymos' own quick-start.
-Families: ``"h"`` (K segments x order 3) and ``"p"`` (1 segment x order n, the
-smooth problems); Dymos' grid refinement is not used (each refinement pass
+Families: ``"h"`` (K segments x order 3), ``"p"`` (1 segment x order n, the
+smooth problems) and ``"h-gl"`` (Gauss-Lobatto K segments x order 3; for the
+orbit raise, whose example uses Gauss-Lobatto, ``"h"`` is Gauss-Lobatto and
+``"h-radau"`` the alternative); Dymos' grid refinement is not used (each refinement pass
 re-runs SLSQP from scratch, which the dense driver cannot afford here).
 """
 
@@ -45,21 +47,25 @@ from dymos.examples.moon_landing import MoonLandingProblemODE
 from common import BRACH, FBOR, HYPER, MISER3, MOON, ORBIT, QUADROTOR, graded_mesh, guess
 
 NAME = "dymos"
-H_SEGMENTS = (4, 6, 8, 12, 16, 24, 32, 48, 64, 96)
+H_SEGMENTS = (4, 5, 6, 8, 12, 16, 24, 32, 48, 64, 96)   # 5: the finite-burn example's own mesh
 P_ORDERS = (3, 5, 7, 9, 11, 15, 19, 23, 29, 35)
 GRADINGS = ((2.0, 2.4), (1.0, 2.0), (0.5, 1.8), (0.25, 1.6), (0.15, 1.45), (0.1, 1.35), (0.07, 1.25),
             (0.05, 1.18))
+NONSMOOTH = ("double-integrator", "moon-lander", "goddard", "quadrotor")   # no one-segment p family
 
 
 def _ladders(problem: str) -> dict:
-    h = [("h", k, 3) for k in H_SEGMENTS]
-    p = [("h", 1, n) for n in P_ORDERS]
+    """Families of rungs; the last item is the scheme (None: Radau; the orbit raise: its example's
+    Gauss-Lobatto) and the alternative family uses the other one."""
+    alt = "radau" if problem == "finite-burn-orbit-raise" else "gl"
     if problem == "hypersensitive":
-        return {"h": [("graded", 3, f, q) for f, q in GRADINGS],
-                "p": [("graded", n, 0.25, 1.6) for n in (3, 4, 5, 6, 8, 10, 12)]}
-    if problem in ("double-integrator", "moon-lander", "goddard", "quadrotor"):
-        return {"h": h}
-    return {"p": p, "h": h}
+        return {"p": [("graded", n, 0.25, 1.6, None) for n in (3, 4, 5, 6, 8, 10, 12)],
+                "h": [("graded", 3, f, q, None) for f, q in GRADINGS],
+                "h-gl": [("graded", 3, f, q, "gl") for f, q in GRADINGS]}
+    fams = {} if problem in NONSMOOTH else {"p": [("h", 1, n, None) for n in P_ORDERS]}
+    fams["h"] = [("h", k, 3, None) for k in H_SEGMENTS]
+    fams[f"h-{alt}"] = [("h", k, 3, alt) for k in H_SEGMENTS]
+    return fams
 
 
 LADDERS = {prob: _ladders(prob) for prob in ("brachistochrone", "quadrotor", "double-integrator",
@@ -200,19 +206,24 @@ class QuadrotorODE(om.ExplicitComponent):
 
 
 # ------------------------------------------------------------------ phases
-def _transcription(rung, compressed: bool = True, lobatto: bool = False):
+def _transcription(rung, default: str = "radau"):
+    """The Dymos transcription of a rung (Gauss-Lobatto uncompressed, as the orbit-raise example)."""
+    scheme = rung[-1] or default
     if rung[0] == "graded":
-        _, n, first, ratio = rung
+        _, n, first, ratio, _ = rung
         L = np.asarray(graded_mesh(HYPER["tf"], first, ratio), float)
         ends = np.concatenate([[0.0], np.cumsum(L)]) / L.sum() * 2.0 - 1.0
         ends[0], ends[-1] = -1.0, 1.0
-        return dm.Radau(num_segments=len(L), order=n, segment_ends=ends), \
-            f"Radau {len(L)} graded segments (first {first:g}, ratio {ratio:g}) x order {n}"
-    _, K, n = rung
-    if lobatto:
-        return (dm.GaussLobatto(num_segments=K, order=n, compressed=compressed),
-                f"Gauss-Lobatto {K} segment(s) x order {n}" + ("" if compressed else " (uncompressed)"))
-    return dm.Radau(num_segments=K, order=n, compressed=compressed), f"Radau {K} segment(s) x order {n}"
+        K, where = len(L), f" graded (first {first:g}, ratio {ratio:g})"
+    else:
+        _, K, n, _ = rung
+        ends, where = None, ""
+    if scheme == "gl":
+        compressed = default != "gl"
+        return (dm.GaussLobatto(num_segments=K, order=n, segment_ends=ends, compressed=compressed),
+                f"Gauss-Lobatto {K}{where} segment(s) x order {n}" + ("" if compressed else " (uncompressed)"))
+    return (dm.Radau(num_segments=K, order=n, segment_ends=ends),
+            f"Radau {K}{where} segment(s) x order {n}")
 
 
 def _init(ph, g, t0: float, T: float, states: dict, controls: dict):
@@ -410,15 +421,15 @@ def solve(problem: str, rung: tuple, tol: float = 1e-9) -> dict:
             p = om.Problem(model=om.Group(), reports=False)
             traj = dm.Trajectory()
             p.model.add_subsystem("traj", traj)
-            fbor = problem == "finite-burn-orbit-raise"
-            what = _transcription(rung, compressed=not fbor, lobatto=fbor)[1]
+            default = "gl" if problem == "finite-burn-orbit-raise" else "radau"
+            what = _transcription(rung, default)[1]
             if problem == "miser3":
                 init, value = _miser3(p, traj, lambda: _transcription(rung)[0])
                 what = "2 phases x " + what
             elif problem == "finite-burn-orbit-raise":
                 # as make_traj's default: Gauss-Lobatto, uncompressed (Radau with SLSQP stops at once:
                 # "Inequality constraints incompatible" / "Singular matrix C in LSQ subproblem")
-                init, value = _fbor(p, traj, lambda: _transcription(rung, compressed=False, lobatto=True)[0])
+                init, value = _fbor(p, traj, lambda: _transcription(rung, default)[0])
                 what = "3 phases x " + what
             else:
                 init, value = _single(p, traj, problem, _transcription(rung)[0])

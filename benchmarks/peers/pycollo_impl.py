@@ -5,8 +5,9 @@ sympy symbols, ``state_equations``, ``integrand_functions`` with
 ``integral_variables``, ``bounds``, ``guess``, ``objective_function``;
 several phases joined by ``endpoint_constraints`` between
 ``final_state_variables`` and ``initial_state_variables``, as its
-``multiphase_point_move`` example); its default Radau (LGR) collocation with its
-default automatic scaling (from the bounds, so every variable has bounds: the
+``multiphase_point_move`` example); its default collocation (Legendre-Gauss-Lobatto:
+``settings.quadrature_method`` defaults to ``"lobatto"``) with its default
+automatic scaling (from the bounds, so every variable has bounds: the
 hypersensitive problem uses its own example's), CasADi backend with IPOPT.
 pycollo has no continuous time symbol, so the orbit raising carries the mass
 as a state (m' = -mdot, a = T / m, the same dynamics).  Families:
@@ -14,6 +15,9 @@ as a state (m' = -mdot, a = T / m, the same dynamics).  Families:
 * ``"h"``: ``number_mesh_sections`` x 4 nodes (``max_mesh_iterations = 1``);
   the hypersensitive problem: graded ``mesh_section_sizes`` (``common.graded_mesh``);
 * ``"p"``: 1 section x n nodes (the hypersensitive problem: the 40 graded sections x n);
+  smooth problems only;
+* ``"h-radau"``: as ``"h"`` with ``quadrature_method = "radau"`` (its alternative scheme;
+  not on problems with an integral cost, whose value its Radau quadrature doubles);
 * ``"refine"``: pycollo's own mesh refinement at ``mesh_tolerance`` (falling 10x
   per rung) from its default mesh, 10 sections x 4 nodes (as its hypersensitive
   example), with its default ``max_mesh_iterations = 10``.
@@ -40,18 +44,24 @@ P_NODES = (4, 6, 8, 10, 12, 16, 20)   # pycollo allows at most 20 nodes per sect
 REFINE_TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 GRADINGS = ((2.0, 2.4), (1.0, 2.0), (0.5, 1.8), (0.25, 1.6), (0.15, 1.45), (0.1, 1.35), (0.07, 1.25),
             (0.05, 1.18), (0.04, 1.13), (0.03, 1.1))
+NONSMOOTH = ("double-integrator", "moon-lander", "goddard", "quadrotor")   # no one-section p family
+#: problems with an integral cost: pycollo 0.1.6's Radau quadrature returns their integrals doubled
+#: (moon-lander 10 x 4: 2.840793 = 2 x 1.420396; MISER3: 1.841063 = 2 x 0.920531), so no Radau family
+INTEGRAL_COST = ("hypersensitive", "moon-lander", "miser3")
 
 
 def _ladders(problem: str) -> dict:
-    h = [("h", k, 4) for k in H_SECTIONS]
-    p = [("h", 1, n) for n in P_NODES]
-    refine = [("refine", tol) for tol in REFINE_TOLS]
+    """Families of rungs; the last item of a rung is the quadrature (None: pycollo's default, Lobatto)."""
+    refine = [("refine", tol, None) for tol in REFINE_TOLS]
     if problem == "hypersensitive":
-        return {"h": [("graded", 4, f, q) for f, q in GRADINGS],
-                "p": [("graded", n, 0.25, 1.6) for n in (3, 4, 5, 6, 8, 10, 12, 16)], "refine": refine}
-    if problem in ("double-integrator", "moon-lander", "goddard"):
-        return {"h": h, "refine": refine}
-    return {"p": p, "h": h, "refine": refine}
+        return {"p": [("graded", n, 0.25, 1.6, None) for n in (3, 4, 5, 6, 8, 10, 12, 16)],
+                "h": [("graded", 4, f, q, None) for f, q in GRADINGS], "refine": refine}
+    fams = {} if problem in NONSMOOTH else {"p": [("h", 1, n, None) for n in P_NODES]}
+    fams["h"] = [("h", k, 4, None) for k in H_SECTIONS]
+    if problem not in INTEGRAL_COST:
+        fams["h-radau"] = [("h", k, 4, "radau") for k in H_SECTIONS]
+    fams["refine"] = refine
+    return fams
 
 
 LADDERS = {prob: _ladders(prob) for prob in ("brachistochrone", "quadrotor", "double-integrator",
@@ -313,26 +323,27 @@ def _mesh(phase, rung):
         phase.mesh.number_mesh_sections = 10
         phase.mesh.number_mesh_section_nodes = 4
     elif kind == "graded":
-        _, n, first, ratio = rung
+        _, n, first, ratio, _ = rung
         sizes = np.asarray(graded_mesh(HYPER["tf"], first, ratio), float)
         phase.mesh.number_mesh_sections = len(sizes)
         phase.mesh.mesh_section_sizes = sizes / sizes.sum()
         phase.mesh.number_mesh_section_nodes = n
     else:
-        _, K, n = rung
+        _, K, n, _ = rung
         phase.mesh.number_mesh_sections = K
         phase.mesh.number_mesh_section_nodes = n
 
 
 def _describe(rung, n_phases: int) -> str:
     pre = f"{n_phases} phases x " if n_phases > 1 else ""
+    quad = (rung[-1] or "lobatto").capitalize()
     if rung[0] == "refine":
-        return f"{pre}Radau, pycollo mesh refinement to {rung[1]:g} from 10 sections x 4 nodes"
+        return f"{pre}{quad}, pycollo mesh refinement to {rung[1]:g} from 10 sections x 4 nodes"
     if rung[0] == "graded":
-        _, n, first, ratio = rung
-        return (f"Radau {len(graded_mesh(HYPER['tf'], first, ratio))} graded sections (first {first:g}, "
+        _, n, first, ratio, _ = rung
+        return (f"{quad} {len(graded_mesh(HYPER['tf'], first, ratio))} graded sections (first {first:g}, "
                 f"ratio {ratio:g}) x {n} nodes")
-    return f"{pre}Radau {rung[1]} sections x {rung[2]} nodes"
+    return f"{pre}{quad} {rung[1]} sections x {rung[2]} nodes"
 
 
 def solve(problem: str, rung: tuple, tol: float = 1e-8) -> dict:
@@ -355,6 +366,8 @@ def solve(problem: str, rung: tuple, tol: float = 1e-8) -> dict:
     s.display_mesh_refinement_info = False
     s.console_out_progress = False
     s.nlp_tolerance = tol
+    if rung[-1]:
+        s.quadrature_method = rung[-1]
     if rung[0] == "refine":
         s.mesh_tolerance = rung[1]
         s.max_mesh_iterations = 10

@@ -93,7 +93,7 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float, budget: 
     t_start = time.perf_counter()
     best = None            # cheapest matched wall time so far
     for i, fam in enumerate(names):
-        f = out["families"][fam] = {"rungs": [], "stopped": "end of ladder"}
+        f = out["families"][fam] = {"rungs": [], "stopped": "not finished: the case was killed at its limit"}
         share = (budget - (time.perf_counter() - t_start)) / (len(names) - i)
         t_fam = time.perf_counter()
         for rung in ladders[fam]:
@@ -115,6 +115,8 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float, budget: 
             if best is not None and r.get("wall_time_s", 0.0) > PRUNE * best:
                 f["stopped"] = f"a rung costs > {PRUNE:g}x the cheapest match ({best:.3g} s)"
                 break
+        else:
+            f["stopped"] = "end of ladder"
         if "matched_index" in f:
             m = dict(f["rungs"][f["matched_index"]])
             times = [m["wall_time_s"]]
