@@ -17,6 +17,7 @@ import run  # noqa: E402
 def _rung(err, status="optimal", wall=1.0, rung=("h", 1)):
     ref = common.REFERENCE["miser3"]
     return {"value": ref * (1 + err), "rel_error": err, "status": status, "wall_time_s": wall,
+            "cpu_time_s": 0.9 * wall,
             "iterations": 5, "n_variables": 10, "n_constraints": 5, "method": str(rung), "rung": list(rung)}
 
 
@@ -42,7 +43,7 @@ def test_finish_takes_the_cheapest_matched_family_and_reports_unconfirmed_passes
     out = {"families": {"h": {"rungs": [_rung(10 * tol, wall=0.1), _rung(tol / 2, wall=3.0)]}}}
     res = run.finish(out, "miser3")
     assert "matched" not in res and res["status"] == "tolerance not reached"
-    assert res["unconfirmed"]["wall_time_s"] == 3.0 and res["best"]["rel_error"] == tol / 2
+    assert res["unconfirmed"]["cpu_time_s"] == 0.9 * 3.0 and res["best"]["rel_error"] == tol / 2
 
 
 def test_report_names_the_fastest_peer_and_the_ratio():
@@ -55,7 +56,7 @@ def test_report_names_the_fastest_peer_and_the_ratio():
     meta = {"started": "now", "machine": "m", "cpus": 2, "load": 1.0, "load_end": 1.0, "versions": {},
             "repeat": 1, "timeout": 10.0, "problems": ["miser3"]}
     md = run.report(res, meta)
-    assert "| miser3 | 1e-06 | 0.100 | pycollo | 0.250 | 2.50 | missed |" in md
+    assert "| miser3 | 1e-06 | 0.090 | pycollo | 0.225 | 2.50 | missed |" in md
     assert "**timeout**: killed" in md
 
 

@@ -17,7 +17,10 @@ also stopped when a rung costs more than twice the cheapest match found so
 far in another family (a finer rung of it cannot be cheaper), when its share
 of the time budget is spent, or at the end of its ladder.  Each family's
 matched rung is solved again (up to ``--repeat`` times, fastest kept); the
-library's method at matched accuracy is the cheapest of them.  The whole case
+library's method at matched accuracy is the cheapest of them.  *Cost* is the
+process's CPU time of setup + solve (``time.process_time``; every process has
+one BLAS thread), which a shared machine inflates much less than wall time;
+wall time is recorded and reported beside it.  The whole case
 is killed at ``--timeout``; what it measured until then is kept.  Writes
 ``peers.json`` and ``peers.md`` into ``--out``.
 """
@@ -45,12 +48,15 @@ from common import (PROBLEMS, QUANTITY, REFERENCE, REFERENCE_NOTE, TOLERANCE, ma
 
 LIBRARIES = ("ocpkit", "rockit", "pycollo", "dymos")
 PRUNE = 2.0     # stop a family once a rung costs this many times the cheapest match found so far
+COST = "cpu_time_s"   # what "costs" means: the process's CPU time (robust on a shared machine; wall is kept too)
 
 
 # ------------------------------------------------------------------ child: one library, one problem
 def _quiet_solve(mod, problem: str, rung) -> dict:
+    c0 = time.process_time()
     with contextlib.redirect_stdout(io.StringIO()):
         r = mod.solve(problem, tuple(rung))
+    r["cpu_time_s"] = time.process_time() - c0
     r["rel_error"] = relative_error(r["value"], REFERENCE[problem])
     return r
 
@@ -112,22 +118,24 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float, budget: 
                 f["matched_index"] = k
                 f["stopped"] = "matched (this rung and the next finer pass)"
                 break
-            if best is not None and r.get("wall_time_s", 0.0) > PRUNE * best:
+            if best is not None and r.get(COST, 0.0) > PRUNE * best:
                 f["stopped"] = f"a rung costs > {PRUNE:g}x the cheapest match ({best:.3g} s)"
                 break
         else:
             f["stopped"] = "end of ladder"
         if "matched_index" in f:
             m = dict(f["rungs"][f["matched_index"]])
-            times = [m["wall_time_s"]]
+            walls, cpus = [m["wall_time_s"]], [m[COST]]
             spent = m["wall_time_s"]
-            while len(times) < repeat and spent < max_repeat_s:
+            while len(walls) < repeat and spent < max_repeat_s:
                 save(running=[fam, m["rung"], "repeat"], running_since=time.time())
                 r = _quiet_solve(mod, problem, m["rung"])
-                times.append(r["wall_time_s"])
+                walls.append(r["wall_time_s"])
+                cpus.append(r[COST])
                 spent += r["wall_time_s"]
-            f["matched"] = dict(m, wall_time_s=min(times), wall_times_s=times)
-            best = min(best, min(times)) if best is not None else min(times)
+            f["matched"] = dict(m, wall_time_s=min(walls), wall_times_s=walls, cpu_time_s=min(cpus),
+                                cpu_times_s=cpus)
+            best = min(best, min(cpus)) if best is not None else min(cpus)
         save()
     return finish(out, problem)
 
@@ -137,7 +145,7 @@ def finish(out: dict, problem: str) -> dict:
     fams = out.get("families", {})
     matched = [(fam, f["matched"]) for fam, f in fams.items() if f.get("matched")]
     if matched:
-        fam, m = min(matched, key=lambda fm: fm[1]["wall_time_s"])
+        fam, m = min(matched, key=lambda fm: fm[1][COST])
         out["matched"] = dict(m, family=fam)
         out.setdefault("status", "ok")
         return out
@@ -146,7 +154,7 @@ def finish(out: dict, problem: str) -> dict:
         out["best"] = min(rungs, key=lambda r: r["rel_error"])
         unconfirmed = [r for f in fams.values() for r in f["rungs"][-1:] if passes(r, problem)]
         if unconfirmed:
-            out["unconfirmed"] = min(unconfirmed, key=lambda r: r["wall_time_s"])
+            out["unconfirmed"] = min(unconfirmed, key=lambda r: r[COST])
     out.setdefault("status", "tolerance not reached")
     return out
 
@@ -189,7 +197,7 @@ def _fmt(v, f=".3g"):
 
 def _fastest_peer(rows):
     peers = [r for r in rows if r["library"] != "ocpkit" and r.get("matched")]
-    return min(peers, key=lambda r: r["matched"]["wall_time_s"]) if peers else None
+    return min(peers, key=lambda r: r["matched"][COST]) if peers else None
 
 
 def _rung_line(lib: str, fam: str, g: dict) -> str:
@@ -197,7 +205,8 @@ def _rung_line(lib: str, fam: str, g: dict) -> str:
         return f"- {lib} [{fam}] {g.get('rung')}: {g.get('error', g.get('status'))}"
     extra = f", {g['mesh_iterations']} meshes" if "mesh_iterations" in g else ""
     return (f"- {lib} [{fam}] {g['method']}: {g['value']:.10g}, rel. error {g['rel_error']:.1e}, "
-            f"{g['wall_time_s']:.3f} s, {g['iterations']} it{extra}, {g['n_variables']} vars, {g['status']}")
+            f"{g['wall_time_s']:.3f} s wall, {g[COST]:.3f} s CPU, {g['iterations']} it{extra}, "
+            f"{g['n_variables']} vars, {g['status']}")
 
 
 def report(results: list[dict], meta: dict) -> str:
@@ -208,23 +217,24 @@ def report(results: list[dict], meta: dict) -> str:
              "- versions: " + ", ".join(f"{k} {v}" for k, v in meta["versions"].items()),
              "- rule: in each family of a library's ladder, the first rung that passes (solver success, "
              "value within the tolerance of the converged optimum) and whose next finer rung passes too; the "
-             "library's method is its cheapest such rung; wall time = setup + solve (imports excluded), "
-             f"fastest of up to {meta['repeat']} repeats; per case limit {meta['timeout']:g} s.", ""]
+             "library's method is its cheapest such rung by CPU time of setup + solve (imports excluded; "
+             "wall time is shown too), fastest of up to "
+             f"{meta['repeat']} repeats; per case limit {meta['timeout']:g} s.", ""]
     summary = ["## Summary", "",
-               "| problem | tolerance | ocpkit s | fastest peer | peer s | peer / ocpkit | 3x goal |",
+               "| problem | tolerance | ocpkit CPU s | fastest peer | peer CPU s | peer / ocpkit | 3x goal |",
                "|---|---|---|---|---|---|---|"]
     body = []
     for prob in meta["problems"]:
         rows = [r for r in results if r["problem"] == prob]
         base = next((r.get("matched") for r in rows if r["library"] == "ocpkit"), None)
         fp = _fastest_peer(rows)
-        fpt = fp["matched"]["wall_time_s"] if fp else None
+        fpt = fp["matched"][COST] if fp else None
         body += [f"## {prob}", "",
                  f"compared value: {QUANTITY[prob]}; converged optimum {REFERENCE[prob]!r} "
                  f"({REFERENCE_NOTE[prob]}); tolerance |value - ref| / |ref| <= {TOLERANCE[prob]:g}", "",
-                 "| library | method at matched accuracy | value | rel. error | wall s | / fastest peer "
-                 "| / ocpkit | iterations | NLP vars | NLP cons |",
-                 "|---|---|---|---|---|---|---|---|---|---|"]
+                 "| library | method at matched accuracy | value | rel. error | CPU s | wall s | CPU / fastest "
+                 "peer | CPU / ocpkit | iterations | NLP vars | NLP cons |",
+                 "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             m = r.get("matched")
             lib = f"{r['library']} {r.get('version', '')}".strip()
@@ -233,27 +243,27 @@ def report(results: list[dict], meta: dict) -> str:
                 why = r.get("error") or ""
                 if unc:
                     why += (f"{'; ' if why else ''}only the last rung tried passed (unconfirmed): {unc['method']}, "
-                            f"{unc['wall_time_s']:.2f} s")
+                            f"{unc[COST]:.2f} s CPU")
                 elif best:
                     why += (f"{'; ' if why else ''}closest: {best['method']}, rel. error {best['rel_error']:.1e}, "
-                            f"{best['wall_time_s']:.2f} s, {best['status']}")
-                body.append(f"| {lib} | **{r['status']}**: {why} | | | | | | | | |")
+                            f"{best[COST]:.2f} s CPU, {best['status']}")
+                body.append(f"| {lib} | **{r['status']}**: {why} | | | | | | | | | |")
                 continue
-            w = m["wall_time_s"]
+            w = m[COST]
             body.append(
                 f"| {lib} | {m['method']} [{m['family']}] | {m['value']:.10g} | {m['rel_error']:.1e} | {w:.3f} | "
-                f"{_fmt(None if fpt is None else w / fpt, '.2f')} | "
-                f"{_fmt(None if not base else w / base['wall_time_s'], '.2f')} | "
+                f"{m['wall_time_s']:.3f} | {_fmt(None if fpt is None else w / fpt, '.2f')} | "
+                f"{_fmt(None if not base else w / base[COST], '.2f')} | "
                 f"{m['iterations']} | {m['n_variables']} | {m['n_constraints']} |")
         if base and fp:
-            sp = fpt / base["wall_time_s"]
+            sp = fpt / base[COST]
             verdict = "met" if sp >= 3 else ("missed" if sp >= 1 else f"missed: {fp['library']} is faster")
-            body += ["", f"Fastest peer: {fp['library']}, {fpt:.3f} s; ocpkit {base['wall_time_s']:.3f} s: "
+            body += ["", f"Fastest peer: {fp['library']}, {fpt:.3f} s CPU; ocpkit {base[COST]:.3f} s CPU: "
                          f"the fastest peer takes **{sp:.2f}x** ocpkit's time (3x goal {verdict})."]
-            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {base['wall_time_s']:.3f} | {fp['library']} | "
+            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {base[COST]:.3f} | {fp['library']} | "
                            f"{fpt:.3f} | {sp:.2f} | {verdict} |")
         else:
-            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {_fmt(base and base['wall_time_s'], '.3f')} | "
+            summary.append(f"| {prob} | {TOLERANCE[prob]:g} | {_fmt(base and base[COST], '.3f')} | "
                            f"{fp['library'] if fp else 'none matched'} | {_fmt(fpt, '.3f')} | – | – |")
         body += ["", "<details><summary>every rung tried</summary>", ""]
         for r in rows:
@@ -299,7 +309,7 @@ def main(argv=None) -> int:
             results.append(r)
             m = r.get("matched")
             print(f"{prob:24s} {lib:8s} {r['status']:22s} "
-                  + (f"{m['method']}: {m['value']:.10g} (err {m['rel_error']:.1e}) {m['wall_time_s']:.3f} s"
+                  + (f"{m['method']}: {m['value']:.10g} (err {m['rel_error']:.1e}) {m[COST]:.3f} s CPU"
                      if m else (r.get("error") or "")[:200]) + f"   [{time.perf_counter() - t:.0f} s]",
                   flush=True)
             (out / "peers.json").write_text(json.dumps({"results": results}, indent=1, default=str))
