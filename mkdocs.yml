@@ -57,8 +57,10 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Writing and re-solving problems: writing-problems.md
   - Concepts: concepts.md
   - Architecture: architecture.md
+  - Verification between the nodes: verification.md
   - The quadrotor: quadrotor.md
   - Transcriptions:
       - Overview and measurements: transcriptions.md

@@ -1,8 +1,9 @@
 """The ``ocp`` command line.
 
 ``ocp solve PROBLEM [--transcription lg] [--nodes N] [--intervals K] [--solver ipopt]
-[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]`` and
-``ocp bench ...`` (benchmark sweeps, see :mod:`ocp.bench.command`).
+[--param NAME=VALUE ...] [--json PATH|-] [--plot DIR] [--quiet]``, ``ocp list [--json]``,
+``ocp demo [--out DIR]`` (:mod:`ocp.demo`) and ``ocp bench ...`` (benchmark sweeps, see
+:mod:`ocp.bench.command`).
 
 A user error prints one line ``ocp: error: ...`` and exits with status 2; a
 solve that does not succeed exits with status 1 (after writing ``--json``).
@@ -18,9 +19,14 @@ import time
 import warnings
 from typing import Any, Sequence
 
+#: The ``--json`` keys (a contract: extended, never renamed).  ``max_path_violation`` and
+#: ``max_bound_violation`` are the dense-grid figures of :func:`ocp.verify.verify_solution`
+#: (path constraints / state and control bounds between the nodes, in their own units);
+#: ``wall_time_s`` includes the verification (``verify_time_s``).
 JSON_KEYS = ("problem", "transcription", "solver", "nodes", "status", "success", "objective",
              "final_time", "terminal_error", "max_path_violation", "propagation_error",
-             "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints")
+             "iterations", "wall_time_s", "solve_time_s", "n_variables", "n_constraints",
+             "intervals", "mesh", "max_bound_violation", "verify_time_s")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", metavar="DIR", help="write figures into DIR")
     s.add_argument("--save", metavar="PATH", help="save the full solution (JSON) to PATH")
     s.add_argument("--quiet", "-q", action="store_true", help="no progress or summary output")
+    d = sub.add_parser("demo", help="the seed paper's quadrotor as the paper solves it, then refined and verified")
+    d.add_argument("--out", default="out", metavar="DIR", help="figures and demo.json go here (default out)")
+    d.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     ls = sub.add_parser("list", help="list problems, transcriptions, solvers and transforms")
     ls.add_argument("--json", action="store_true",
                     help="print the entries as JSON (kind, name, package, version, loaded, error, ...)")
@@ -74,14 +83,23 @@ def _options(items: Sequence[str]) -> dict[str, Any]:
 
 
 class _Live:
-    """Live progress: iteration, objective, infeasibility, elapsed time."""
+    """Live progress: iteration, objective, infeasibility, elapsed time.
+
+    On a terminal a live status line (rich); otherwise (standard error redirected to a
+    file or a pipe) a plain line every few seconds (:class:`ocp.progress.ProgressLines`).
+    """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.t0 = time.perf_counter()
         self.console = None
         self.status = None
-        if enabled:
+        self.lines = None
+        if enabled and not sys.stderr.isatty():
+            from .progress import ProgressLines
+
+            self.lines = ProgressLines(sys.stderr)
+        elif enabled:
             from rich.console import Console
 
             self.console = Console(stderr=True)
@@ -89,11 +107,23 @@ class _Live:
             self.status.__enter__()
 
     def __call__(self, it: int, f: float, inf: float, extras: dict) -> None:
+        if self.lines is not None:
+            self.lines(it, f, inf, extras)
         if self.status is not None:
             self.status.update(
                 f"iteration {it:4d}  objective {f: .8e}  infeasibility {inf:.2e}  "
                 f"[{time.perf_counter() - self.t0:.1f} s]"
             )
+
+    def phase(self, text: str) -> None:
+        """Show a stage after the iterations (e.g. "verifying"); as a plain line only when the
+        run already wrote progress lines (a short solve stays silent)."""
+        elapsed = time.perf_counter() - self.t0
+        if self.status is not None:
+            self.status.update(f"{text} ...  [{elapsed:.1f} s]")
+        if self.lines is not None and self.lines.lines:
+            self.lines.stream.write(f"ocp: {text}  elapsed {elapsed:.1f} s\n")
+            self.lines.stream.flush()
 
     def close(self):
         if self.status is not None:
@@ -142,6 +172,7 @@ def cmd_solve(args) -> int:
     from . import registry
     from .params import parse_params
     from .solve import resolve_problem, solve
+    from .verify import verify_counted
 
     cls = registry.get("problems", args.problem)
     settings = parse_params(args.param, cls)
@@ -152,7 +183,9 @@ def cmd_solve(args) -> int:
         sol = solve(problem, transcription=args.transcription, nodes=args.nodes,
                     intervals=args.intervals, solver=args.solver, options=opts,
                     transforms=args.transform or None, progress=live if live.enabled else None,
-                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter)
+                    mesh_tolerance=args.mesh_tol, max_mesh_iterations=args.max_mesh_iter, verify=False)
+        live.phase("verifying")
+        verify_counted(sol)            # part of wall_time_s
     finally:
         live.close()
     summary = sol.summary()
@@ -171,15 +204,20 @@ def cmd_solve(args) -> int:
 
         table = Table(title=f"{problem.name}: {sol.transcription} / {sol.solver}", show_header=False)
         for k in JSON_KEYS[3:]:
-            table.add_row(k, _fmt(data[k]))
+            if k != "mesh":               # the interval lengths: in --json, too long for the table
+                table.add_row(k, _fmt(data[k]))
         notes = getattr(args, "plugin_warnings", [])
         if notes:
             table.add_row("note", f"{len(notes)} plugin(s) failed to load or were refused; see `ocp list`")
         if sol.success:
+            from .verify import violation_notes
+
             v = sol.verify()
             if math.isfinite(v.get("propagation_error", math.inf)) and v["propagation_error"] > 1e-3:
                 table.add_row("note", "large propagation error: the control interpolant does not "
                               "reproduce the trajectory (refine the mesh)")
+            for note in violation_notes(v, sol.model):
+                table.add_row("note", note)
         Console().print(table)
         if sol.mesh_history is not None:
             Console(width=120).print(_mesh_table(sol))
@@ -191,10 +229,19 @@ def cmd_solve(args) -> int:
     return 0
 
 
-def cmd_list(args) -> int:
-    from rich.console import Console
-    from rich.table import Table
+def cmd_demo(args) -> int:
+    """`ocp demo` (`make demo`): see :mod:`ocp.demo`."""
+    from . import demo
 
+    live = _Live(not args.quiet)
+    try:
+        res = demo.run(args.out, live=live, plugin_warnings=getattr(args, "plugin_warnings", None))
+    finally:
+        live.close()
+    return 0 if res["paper"].success and res["refined"].success else 1
+
+
+def cmd_list(args) -> int:
     from . import registry
 
     rows = registry.listing()
@@ -203,19 +250,9 @@ def cmd_list(args) -> int:
     if getattr(args, "json", False):
         _write_json({"entries": rows}, "-")
         return 0
-    table = Table(title="ocpkit registry")
-    for col in ("kind", "name", "package", "loaded", "summary"):
-        table.add_column(col)
-    for row in rows:
-        pkg = f"{row['package']} {row['version']}".strip()
-        if row["loaded"] and not row["error"]:
-            state = "yes"
-        elif row["loaded"] or row["refused"]:
-            state = str(row["error"])          # "unusable: ..." / "refused: ..."
-        else:
-            state = f"no: {row['error']}"
-        table.add_row(row["kind"], row["name"], pkg, state, row["summary"])
-    Console(width=160).print(table)
+    from .listing import format_listing
+
+    sys.stdout.write(format_listing(rows, width=100) + "\n")   # plain text, <= 100 columns
     return 0
 
 
@@ -249,6 +286,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _plugin_warning_catcher(args.plugin_warnings, warnings.showwarning)
             if args.command == "solve":
                 return cmd_solve(args)
+            if args.command == "demo":
+                return cmd_demo(args)
             if args.command == "bench":
                 from .bench.command import cmd_bench
 

@@ -15,7 +15,12 @@ Two parts:
       e_ij = |Xhat_i(s_j) - X_i(s_j)| / (1 + max_j |X_i(s_j)|),     e_k = max_ij e_ij.
 
   It uses only the solution's segments (state and control polynomials), so it
-  works for every pseudospectral transcription (LG, LGR, ...).
+  works for every pseudospectral transcription (LG, LGR, ...).  The estimate
+  is ``max(e_k, v_k)`` with ``v_k`` the largest violation of the path
+  constraints and bounds on a dense grid of the interval's polynomials, each
+  divided by the scale of its NLP row (:func:`ocp.verify.interval_violations`):
+  "tolerance met" means the dynamics *and* the constraints between the nodes
+  are within ``eps``.
 
 * :func:`solve_refined` -- the ph loop of Patterson, Hager & Rao (2015), "A ph
   mesh refinement method for optimal control", Optimal Control Applications and
@@ -188,8 +193,16 @@ def _segment_values(times, values, tt, a, b):
     return interpolation_matrix(xs, ys) @ values
 
 
-def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
-    """Relative state error of each mesh interval of ``sol`` (see the module docstring).
+def interval_errors(sol, model=None, extra_points: int = 1, constraints: bool = True) -> np.ndarray:
+    """Error estimate of each mesh interval of ``sol`` (see the module docstring).
+
+    The larger of the relative state (dynamics) error and, with ``constraints``,
+    the largest violation of the path constraints and bounds between the nodes
+    (:func:`ocp.verify.interval_violations`: the dense grid of the interpolants,
+    each violation divided by the scale of its NLP row).  So an interval meets
+    the tolerance only when its dynamics are consistent *and* its polynomials
+    keep the constraints between the nodes; one that violates them is split or
+    raised in degree like one with a large dynamics error.
 
     Parameters
     ----------
@@ -200,6 +213,9 @@ def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
     extra_points : int
         The estimate uses ``N_k + extra_points`` LGR points on an interval with
         ``N_k`` collocation points.
+    constraints : bool
+        Include the between-node constraint violation (default True); False gives
+        the dynamics error alone.
 
     Returns
     -------
@@ -238,6 +254,10 @@ def interval_errors(sol, model=None, extra_points: int = 1) -> np.ndarray:
         denom = 1.0 + np.abs(X).max(axis=0)
         e = np.abs(Xhat - X[1:]) / denom[None, :]
         errors[k] = float(e.max()) if e.size else 0.0
+    if constraints:
+        from .verify import interval_violations
+
+        errors = np.maximum(errors, interval_violations(sol, model))
     return errors
 
 
@@ -284,13 +304,23 @@ def ph_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray
     return np.asarray(nb), nd
 
 
+def _constraint_led(sol, errors: np.ndarray, opts: MeshOptions) -> np.ndarray:
+    """Intervals whose error estimate is the between-node constraint violation (it exceeds the
+    tolerance and is not below the combined estimate ``errors`` of :func:`interval_errors`)."""
+    from .verify import interval_violations
+
+    v = interval_violations(sol, sol.model)
+    return (v > opts.tolerance) & (v >= np.asarray(errors, float))
+
+
 def _switch_step(sol, boundaries, degrees, errors, opts, free_set=frozenset()):
     """The switch-aware update (ocp/switch_detection.py) and what it found, for the history."""
     from .switch_detection import detect_switches, switch_update
 
     infos = detect_switches(sol, bound_rtol=opts.bound_rtol)
     new_b, new_d, actions = switch_update(boundaries, degrees, errors, infos, float(sol.t0),
-                                          float(sol.tf), opts, ph_update, free_set)
+                                          float(sol.tf), opts, ph_update, free_set,
+                                          constraint_led=_constraint_led(sol, errors, opts))
     found = sorted(float(t) for info in infos for t in info.switches)
     return new_b, new_d, actions, found, infos
 
@@ -340,12 +370,9 @@ def _scheme_points(transcription_cls, options: dict, degrees: Sequence[int], bou
 
 def guess_from_solution(sol, tau: np.ndarray) -> dict[str, Any]:
     """A guess dict (Transcription.initial_guess format) from ``sol`` at normalised times ``tau``."""
-    t = sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5
-    v = sol.interpolate(t)
-    return {"t": t, "t0": float(sol.t0), "tf": float(sol.tf),
-            "states": {n: np.asarray(a) for n, a in v["states"].items()},
-            "controls": {n: np.asarray(a) for n, a in v["controls"].items()},
-            "parameters": dict(sol.parameters)}
+    from .guess import solution_guess
+
+    return solution_guess(sol, sol.t0 + (sol.tf - sol.t0) * (np.asarray(tau, float) + 1.0) * 0.5)
 
 
 def make_options(mesh_tolerance: float, max_mesh_iterations: int | None, mesh_options: dict | None) -> MeshOptions:
@@ -607,7 +634,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None:
-            merged = dict(dm.options)
+            merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
     if solver is None:
@@ -662,8 +689,10 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
             current_guess = pm.guess
         if pm.multipliers is not None and not transforms:
             current_guess["multipliers"] = pm.multipliers
-            if is_ipopt(solver) and "warm_start" not in given:
-                solver_options["warm_start"] = True
+        if is_ipopt(solver) and "warm_start" not in given:
+            # IPOPT's warm-start mode exactly when this NLP starts from moved multipliers
+            solver_options["warm_start"] = bool(isinstance(current_guess, dict)
+                                                and current_guess.get("multipliers") is not None)
 
     assert sol is not None
     errors = pm.errors
@@ -674,5 +703,7 @@ def solve_refined(problem: Any, transcription: Any = None, nodes: int | Sequence
     finish_refined(sol, errors, pm.history, converged, stop_reason, opts, time.perf_counter() - t_start,
                    user_problem.name)
     if verify and sol.success:
-        sol.verify()
+        from .verify import verify_counted
+
+        verify_counted(sol)            # its time is part of wall_time_s
     return sol

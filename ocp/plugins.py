@@ -73,12 +73,38 @@ def _call(obj: Any, kind: str, method: str, fn: Callable, *args: Any, **kwargs: 
         raise
 
 
+def check_options(backend: Any, options: dict) -> None:
+    """The one rule for backend options, before anything runs.
+
+    Every option must be declared in the backend's ``option_defaults`` or, for a
+    ``passthrough_options`` backend, be one its native solver knows
+    (``check_native_options``, e.g. IPOPT's list).  Otherwise
+    :class:`ocp.MethodOptionError` names the option and lists the valid ones.  Applied
+    to classes (before a plugin's constructor could swallow the option) and instances.
+    """
+    from .errors import unknown_option
+
+    known = getattr(backend, "option_defaults", None) or {}
+    rest = {k: v for k, v in options.items() if k not in known}
+    if not rest:
+        return
+    name = getattr(backend, "name", None) or getattr(backend, "__name__", type(backend).__name__)
+    if not getattr(backend, "passthrough_options", False):
+        raise unknown_option(f"solver {name!r}", next(iter(rest)), known)
+    check = getattr(backend, "check_native_options", None)
+    if callable(check):
+        _call(backend, "solvers", "check_native_options", check, rest)
+
+
 def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
     """Create a plugin instance ``cls(**settings, **options)``.
 
-    A ``TypeError`` from a plugin's constructor (it does not take the
-    arguments the front end passes) becomes a :class:`ocp.PluginError`.
+    Backend options are checked first (:func:`check_options`).  A ``TypeError`` from a
+    plugin's constructor (it does not take the arguments the front end passes)
+    becomes a :class:`ocp.PluginError`.
     """
+    if kind == "solvers":
+        check_options(cls, options)
     try:
         return cls(**settings, **options)
     except TypeError as exc:
@@ -96,33 +122,30 @@ def construct(cls: type, kind: str, settings: dict, options: dict) -> Any:
 def with_options(backend: Any, options: dict) -> Any:
     """A shallow copy of a configured backend with ``options`` added.
 
-    Options the backend does not declare (``option_defaults``) give an
-    :class:`ocp.UnknownOptionWarning` listing the known ones, as
-    ``Backend.__init__`` does, unless the backend passes unknown options to
-    its native solver (``passthrough_options``).
+    The options are checked first (:func:`check_options`, the rule of
+    ``Backend.__init__``): one the backend does not declare (``option_defaults``) and
+    does not pass to its native solver (``passthrough_options``) raises
+    :class:`ocp.MethodOptionError`.
     """
     import copy
-    import warnings
 
-    from .errors import UnknownOptionWarning
-
+    check_options(backend, options)
     new = copy.copy(backend)
     new.options = dict(backend.options)
     native = getattr(backend, "native_options", None)
     if isinstance(native, dict):
         new.native_options = dict(native)
+    from solvers.base import python_scalar
+
     known = getattr(backend, "option_defaults", {}) or {}
     for key, value in options.items():
+        value = python_scalar(value)
         if key in known:
             new.options[key] = value
-        elif getattr(backend, "passthrough_options", False) and isinstance(native, dict):
+        elif isinstance(native, dict):
             new.native_options[key] = value
         else:
-            warnings.warn(
-                f"solver {getattr(backend, 'name', type(backend).__name__)!r} has no option {key!r} "
-                f"(ignored); its options are: {', '.join(sorted(known)) or 'none'}",
-                UnknownOptionWarning, stacklevel=4,
-            )
+            new.options[key] = value   # a passthrough plugin without native_options: its own business
     return new
 
 
@@ -266,8 +289,15 @@ def transcribe(tr: Any, model: Any, guess: dict | None = None) -> Any:
         An object with an ``nlp`` attribute (:class:`ocp.nlp.NLP`) and a
         ``solution(result, wall_time=...)`` method.
     """
+    from .errors import MethodOptionError
     from .nlp import NLP
 
+    if getattr(model, "integral", None) is not None and not getattr(tr, "supports_integral_constraints", False):
+        raise MethodOptionError(
+            f"problem {model.name!r} has integral constraints, which {origin(tr, 'transcriptions')} "
+            "does not declare to handle (class attribute supports_integral_constraints = True); "
+            "use a transcription derived from transcriptions.base.Transcription, e.g. 'lg'"
+        )
     tp = _call(tr, "transcriptions", "transcribe", tr.transcribe, model, guess)
     nlp = getattr(tp, "nlp", None)
     if not isinstance(nlp, NLP):
@@ -353,14 +383,17 @@ def check_result(result: Any, nlp: Any, who: str) -> None:
         raise PluginError(f"{who}: NLPResult.f must be a number, got {result.f!r}") from None
 
 
-def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any:
+def run_backend(backend: Any, nlp: Any, progress: Callable | None = None, session: Any = None) -> Any:
     """``backend.solve(nlp, progress=progress)``, with its result checked (:func:`check_result`).
 
-    A backend must not raise for a solver failure (it returns a status); an
-    exception that escapes a plugin backend propagates with a note naming the
-    plugin.  An empty ``result.backend`` is set to the backend's name.
+    With ``session`` (what ``backend.prepare(nlp0)`` returned, :func:`prepare_backend`)
+    ``session.solve(nlp, progress)`` runs instead.  A backend must not raise for a
+    solver failure (it returns a status); an exception that escapes a plugin backend
+    propagates with a note naming the plugin.  An empty ``result.backend`` is set to the
+    backend's name.
     """
-    result = _call(backend, "solvers", "solve", backend.solve, nlp, progress=progress)
+    fn = backend.solve if session is None else session.solve
+    result = _call(backend, "solvers", "solve", fn, nlp, progress=progress)
     check_result(result, nlp, origin(backend, "solvers"))
     result.x = np.asarray(result.x, float).reshape(-1)
     if result.g is not None:
@@ -368,6 +401,21 @@ def run_backend(backend: Any, nlp: Any, progress: Callable | None = None) -> Any
     if not result.backend:
         result.backend = backend.name
     return result
+
+
+def prepare_backend(backend: Any, nlp: Any) -> Any:
+    """``backend.prepare(nlp)`` when the backend has that capability, else the generic
+    :class:`solvers.base.Session` (``session.solve`` is ``backend.solve``)."""
+    from solvers.base import Session
+
+    prep = getattr(backend, "prepare", None)
+    if not callable(prep):
+        return Session(backend, nlp)
+    session = _call(backend, "solvers", "prepare", prep, nlp)
+    if not callable(getattr(session, "solve", None)):
+        raise PluginError(f"{origin(backend, 'solvers')}: prepare(nlp) must return an object with "
+                          f"solve(nlp, progress), got {type(session).__name__}")
+    return session
 
 
 # --------------------------------------------------------------------------------------

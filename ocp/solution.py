@@ -254,7 +254,15 @@ class Solution:
 
     # -- checks ---------------------------------------------------------------------------
     def verify(self, rtol: float = 1e-9, atol: float = 1e-9, refresh: bool = False) -> dict[str, Any]:
-        """A-posteriori check (see :func:`ocp.verify.verify_solution`); cached."""
+        """A-posteriori check (see :func:`ocp.verify.verify_solution`); cached.
+
+        Path constraints and bounds are checked on a dense grid of the interpolants
+        (``max_path_violation``, ``max_bound_violation``, with the time and label of
+        the worst one); the node-only figures are ``max_path_violation_nodes``,
+        ``max_bound_violation_nodes`` and ``max_node_violation``.  Its time is
+        ``stats["verify_time_s"]`` (``verify_grid_time_s`` + ``verify_propagation_time_s`` and
+        the boundary checks).
+        """
         if self.verification is not None and not refresh:
             return self.verification
         if self._model is None:
@@ -262,9 +270,16 @@ class Solution:
                 "this solution is not linked to its problem (loaded from a file?); "
                 "call sol.attach(ocp.compile_problem(problem)) first"
             )
+        import time
+
         from .verify import verify_solution
 
-        self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol)
+        t_start = time.perf_counter()
+        timings: dict[str, float] = {}
+        self.verification = verify_solution(self, self._model, rtol=rtol, atol=atol, timings=timings)
+        self.stats["verify_time_s"] = time.perf_counter() - t_start
+        self.stats["verify_grid_time_s"] = timings["grid_time_s"]
+        self.stats["verify_propagation_time_s"] = timings["propagation_time_s"]
         return self.verification
 
     def hamiltonian(self) -> np.ndarray | None:
@@ -274,13 +289,15 @@ class Solution:
         with a free final time it equals ``-dPhi/dtf``: 0 for a Lagrange-form
         minimum-time problem (``J = int 1 dt``), -1 for ``terminal_cost = tf``.
         Path-constraint terms ``mu^T c`` vanish by complementarity
-        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points).
+        (``extras["path_multipliers"]`` holds ``mu`` at the collocation points);
+        integral constraints add ``nu^T q`` with their constant multipliers
+        ``extras["lam_integral"]``.
         """
         if self.costate_values is None or self._model is None:
             return None
         from .model import hamiltonian_function
 
-        H = hamiltonian_function(self._model)
+        H = hamiltonian_function(self._model, self.extras.get("lam_integral"))
         c = self.colloc_index
         n = len(c)
         P = np.tile(self.parameter_values[:, None], (1, n))
@@ -289,23 +306,26 @@ class Solution:
 
     # -- output ---------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
-        v = self.verification or {}
-        return {
-            "problem": self.problem_name, "transcription": self.transcription, "solver": self.solver,
-            "nodes": self.stats.get("nodes"), "status": self.status, "success": self.success,
-            "objective": _num(self.objective), "final_time": _num(self.tf),
-            "terminal_error": _num(v.get("terminal_error", math.nan)),
-            "max_path_violation": _num(v.get("max_path_violation", math.nan)),
-            "propagation_error": _num(v.get("propagation_error", math.nan)),
-            "iterations": int(self.stats.get("iterations", 0)),
-            "wall_time_s": _num(self.stats.get("wall_time_s", math.nan)),
-            "solve_time_s": _num(self.stats.get("solve_time_s", math.nan)),
-            "n_variables": int(self.stats.get("n_variables", 0)),
-            "n_constraints": int(self.stats.get("n_constraints", 0)),
-        }
+        return summary_record(self)
 
-    def plot(self, directory) -> list[str]:
-        """Write figures (states, controls; position/speed/3-D where the problem has them)."""
+    def as_guess(self, t=None, multipliers: bool = False) -> dict[str, Any]:
+        """This solution as an initial guess dict (see :func:`ocp.guess.solution_guess`).
+
+        ``ocp.solve(problem, guess=sol)`` does this itself; with ``warm_start=True`` it
+        also passes the multipliers (``multipliers=True`` here).
+        """
+        from .guess import solution_guess
+
+        return solution_guess(self, t, multipliers)
+
+    def plot(self, directory=None):
+        """The figures of this solution (:func:`ocp.plotting.plot_solution`): states, controls,
+        the problem's ``plot_groups``, its x-y (``trajectory_2d``) and 3-D (``trajectory_3d``)
+        paths; axes with the declared units.
+
+        Returns a :class:`ocp.plotting.Figures` (name -> ``matplotlib.figure.Figure``); with
+        ``directory`` the figures are also written there as PNG files (``.paths``).
+        """
         from .plotting import plot_solution
 
         return plot_solution(self, directory)
@@ -320,6 +340,31 @@ class Solution:
         return (f"Solution(problem={self.problem_name!r}, transcription={self.transcription!r}, "
                 f"solver={self.solver!r}, status={self.status!r}, objective={self.objective:.10g}, "
                 f"final_time={self.tf:.10g})")
+
+
+def summary_record(sol) -> dict[str, Any]:
+    """The summary of a solution (single- or multi-phase): the CLI's ``--json`` record."""
+    v = sol.verification or {}
+    st = sol.stats
+    return {
+        "problem": sol.problem_name, "transcription": sol.transcription, "solver": sol.solver,
+        "nodes": st.get("nodes"), "status": sol.status, "success": sol.success,
+        "objective": _num(sol.objective), "final_time": _num(sol.final_time),
+        "terminal_error": _num(v.get("terminal_error", math.nan)),
+        "max_path_violation": _num(v.get("max_path_violation", math.nan)),
+        "propagation_error": _num(v.get("propagation_error", math.nan)),
+        "iterations": int(st.get("iterations", 0)),
+        "wall_time_s": _num(st.get("wall_time_s", math.nan)),
+        "solve_time_s": _num(st.get("solve_time_s", math.nan)),
+        "n_variables": int(st.get("n_variables", 0)),
+        "n_constraints": int(st.get("n_constraints", 0)),
+        # the mesh, so that a run can be reproduced: ocp.solve(..., nodes=, mesh=)
+        "intervals": st.get("intervals"),
+        "mesh": st.get("mesh"),
+        # the bounds between the nodes (dense grid) and the verification's share of wall_time_s
+        "max_bound_violation": _num(v.get("max_bound_violation", math.nan)),
+        "verify_time_s": _num(st.get("verify_time_s", math.nan)),
+    }
 
 
 def _num(v):

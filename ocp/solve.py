@@ -11,6 +11,7 @@ from typing import Any, Callable, Sequence
 
 from . import plugins, registry
 from .errors import MethodOptionError, ProblemDefinitionError, UnknownNameError
+from .guess import front_end_guess
 from .model import compile_problem
 from .progress import GuardedProgress, interrupted_result
 from .problem import OptimalControlProblem
@@ -45,17 +46,20 @@ def resolve_problem(problem: Any, **settings: Any):
     return problem
 
 
-def _check_int(name: str, value: Any, minimum: int) -> None:
+def _check_int(name: str, value: Any, minimum: int):
+    """``value`` checked as a whole number >= ``minimum`` (numpy integers accepted and made
+    ``int``; for ``nodes`` also a list or array of them); ``None`` stays ``None``."""
+    import numpy as np
+
     if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, int):
-        if isinstance(value, (list, tuple)) and name == "nodes":
-            for v in value:
-                _check_int(name, v, minimum)
-            return
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (list, tuple, np.ndarray)) and name == "nodes":
+            return [_check_int(name, v, minimum) for v in np.asarray(value, dtype=object).reshape(-1)]
         raise MethodOptionError(f"{name} must be a whole number >= {minimum}, got {value!r}")
     if value < minimum:
         raise MethodOptionError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
 
 
 def resolve_transcription(transcription: Any, nodes=None, intervals=None, mesh=None, options=None):
@@ -114,7 +118,7 @@ def resolve_transforms(transforms: Sequence[Any] | None) -> list:
 def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
           solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
           options: dict | None = None, transcription_options: dict | None = None,
-          transforms: Sequence[Any] | None = None, guess: dict | None = None,
+          transforms: Sequence[Any] | None = None, guess: Any = None,
           progress: Callable[[int, float, float, dict], None] | None = None,
           verify: bool = True, mesh_tolerance: float | None = None,
           max_mesh_iterations: int | None = None, mesh_options: dict | None = None,
@@ -142,8 +146,14 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
         Transcription options (e.g. ``{"scale": False}``).
     transforms : sequence, optional
         Problem transforms applied before transcription, inverted after.
-    guess : dict, optional
-        Initial guess overriding ``problem.guess()`` (same format).
+    guess : dict or Solution, optional
+        Initial guess overriding ``problem.guess()`` (same format, see :mod:`ocp.guess`;
+        an unknown key or name raises), or any earlier :class:`Solution` of the problem
+        (any transcription, mesh or backend; ``sol.as_guess()`` is the dict).  With the
+        option ``warm_start=True`` the solution's multipliers are moved onto the new mesh
+        too (IPOPT: its warm-start mode; a backend without a ``warm_start`` option starts
+        from them whenever it uses initial multipliers); without multipliers to start from
+        ``warm_start=True`` warns.
     progress : callable, optional
         Called each iteration as ``progress(iteration, objective, infeasibility, extras)``.
     verify : bool
@@ -182,12 +192,13 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
                              max_mesh_iterations=max_mesh_iterations, mesh_options=mesh_options,
                              **solver_options)
     transcription, nodes, intervals, mesh, options = default_method(
-        user_problem, transcription, nodes, intervals, mesh, options)
+        user_problem, transcription, nodes, intervals, mesh, options, solver)
     if solver is None:
         dm = getattr(user_problem, "default_method", None)
         solver = dm.solver if dm is not None else "ipopt"
     solver_opts = dict(options or {})
     solver_opts.update(solver_options)
+    guess, solver_opts = front_end_guess(guess, solver, solver_opts)   # a Solution, warm_start
 
     tr = resolve_transcription(transcription, nodes, intervals, mesh, transcription_options)
     backend = resolve_solver(solver, solver_opts)
@@ -201,7 +212,9 @@ def solve(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | 
     sol = tp.solution(result, wall_time=time.perf_counter() - t_start)
     sol = finish(sol, tr, backend, inverse, user_problem)
     if verify:
-        sol.verify()
+        from .verify import verify_counted
+
+        verify_counted(sol)            # its time is part of wall_time_s
     return sol
 
 
@@ -212,20 +225,21 @@ def _is_mission(problem: Any) -> bool:
 
 
 def default_method(problem: Any, transcription: Any, nodes: Any, intervals: Any, mesh: Any,
-                   options: dict | None):
+                   options: dict | None, solver: Any = None):
     """The transcription, mesh and options of a solve, with the problem's recommended method
-    (``problem.default_method``) filling what the caller left out; nodes/intervals checked."""
+    (``problem.default_method``) filling what the caller left out; nodes/intervals checked.
+    The method's options join only when ``solver`` is its solver (:meth:`ocp.Method.options_for`)."""
     dm = getattr(problem, "default_method", None)
     if transcription is None:
         transcription = dm.transcription if dm is not None else "lg"
         if dm is not None and nodes is None and intervals is None and mesh is None:
             nodes, intervals = dm.nodes, dm.intervals
             mesh = getattr(dm, "mesh", None)
-            merged = dict(dm.options)
+            merged = dm.options_for(solver)
             merged.update(options or {})
             options = merged
-    _check_int("nodes", nodes, 1)
-    _check_int("intervals", intervals, 1)
+    nodes = _check_int("nodes", nodes, 1)
+    intervals = _check_int("intervals", intervals, 1)
     return transcription, nodes, intervals, mesh, options
 
 
@@ -248,14 +262,15 @@ def transcribe(tr: Any, problem: OptimalControlProblem, guess: dict | None, inve
     return tp
 
 
-def run(backend: Any, nlp: Any, progress: Callable | None):
+def run(backend: Any, nlp: Any, progress: Callable | None, session: Any = None):
     """Solve ``nlp`` with ``backend`` (its declared capabilities checked first), the progress
-    callback guarded and an interruption turned into a status."""
+    callback guarded and an interruption turned into a status; with ``session`` (a prepared
+    backend, :func:`ocp.prepare`) through ``session.solve``."""
     if callable(getattr(backend, "check", None)):
         backend.check(nlp)          # declared capabilities against this NLP, before solving
     guard = GuardedProgress(progress)
     try:
-        result = plugins.run_backend(backend, nlp, guard if progress is not None else None)
+        result = plugins.run_backend(backend, nlp, guard if progress is not None else None, session)
     except KeyboardInterrupt:
         result = interrupted_result(nlp, getattr(backend, "name", "backend"), guard)
     return guard.finish(result)

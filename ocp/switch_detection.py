@@ -123,7 +123,7 @@ def switching_functions(sol) -> np.ndarray | None:
 
     x = ca.SX.sym("x", model.nx); u = ca.SX.sym("u", model.nu)
     t = ca.SX.sym("t"); p = ca.SX.sym("p", model.np_); lam = ca.SX.sym("lam", model.nx)
-    H = hamiltonian_function(model)(x, u, t, p, lam)
+    H = hamiltonian_function(model, sol.extras.get("lam_integral"))(x, u, t, p, lam)
     dH = ca.Function("dHdu", [x, u, t, p, lam], [ca.jacobian(H, u).T])
     c = sol.colloc_index
     n = len(c)
@@ -351,11 +351,18 @@ def _cluster(points: Sequence[float], gap: float) -> list[float]:
 
 def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.ndarray,
                   infos: Sequence[IntervalInfo], t0: float, tf: float, opts,
-                  ph_update, free_set=frozenset()) -> tuple[np.ndarray, list[int], list[str]]:
+                  ph_update, free_set=frozenset(),
+                  constraint_led: Sequence[bool] | None = None) -> tuple[np.ndarray, list[int], list[str]]:
     """One mesh update of the switch-aware scheme (see the module docstring).
 
     ``boundaries`` in tau ([-1, 1]); ``infos`` from :func:`detect_switches` on the
     solution of this mesh; ``ph_update`` is the ph rule used for smooth intervals.
+    ``constraint_led`` marks the intervals whose error is a path/bound violation between
+    the nodes rather than the dynamics (:func:`ocp.mesh_refinement.interval_errors`): those
+    follow the ph rule.  A cut at a detected switch or control jump does not shrink a bulge
+    of a state polynomial over its bound on a constrained arc; measured on the quadrotor
+    (regularisation 1e-2, eps 1e-6): with the cuts, LG split off one sliver per mesh
+    iteration for 20 iterations and LGR did not reach 1e-6 in 40 mesh iterations.
     Returns the new boundaries, degrees and one action per old interval
     (``keep``, ``p``, ``h``, ``split-at-switch``, ``split-at-jump``, ``merge``, ``lower``).
     """
@@ -378,7 +385,8 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
             nb.append(b); nd.append(n_k); actions.append("keep")
             continue
         cuts: list[float] = []
-        if info.switches:
+        led = constraint_led is not None and bool(constraint_led[k])     # the ph rule below
+        if info.switches and not led:
             inside = [tau(t) for t, acr in zip(info.switches, info.across)
                       if not (acr >= 0 and acr in free_set)]      # a free mesh point already holds it
             gap = min_gap if opts.free_switches else max(min_gap, 1e-3 * (b - a))
@@ -386,7 +394,7 @@ def switch_update(boundaries: np.ndarray, degrees: Sequence[int], errors: np.nda
             cuts = inside
             action = "split-at-switch"
         if not cuts and info.decay_rate < opts.decay_threshold and info.jump_time is not None \
-                and n_k + 1 > opts.max_degree:
+                and n_k + 1 > opts.max_degree and not led:
             x = tau(info.jump_time)
             if a + min_gap < x < b - min_gap:
                 cuts, action = [x], "split-at-jump"

@@ -18,6 +18,7 @@ import numpy as np
 import ocp
 from ocp.errors import (BoundsError, EvaluationError, MethodOptionError, ProblemDefinitionError,
                         SolutionFileError, UnknownNameError, UnreachableTargetError)
+from ocp.named import UnknownEntryError
 from ocp.nlp import NLPResult
 from ocp.params import ParamError
 from solvers.base import Backend
@@ -176,6 +177,15 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
           ("objective is inf", "initial guess")),
         C("mx-symbol", "dynamics builds its own MX symbol",
           solve(make(dynamics=lambda s, x, u, t, p: ca.MX.sym("y", 2))), EvaluationError, ("MX",)),
+        C("wrong-name", "dynamics reads x['speed'], not a state name",
+          solve(make(dynamics=lambda s, x, u, t, p: ca.vertcat(x["speed"], u.u))), UnknownEntryError,
+          ("problem 'di', dynamics()", "'speed' is not one of the states", "the names are: x, v")),
+        C("typo-hook", "a method path_constraint (the hook is path_constraints)",
+          solve(make(path_constraint=lambda s, x, u, t, p: [(x.x, 0, 1)])), ProblemDefinitionError,
+          ("defines path_constraint()", "did you mean path_constraints()?", "_path_constraint")),
+        C("integral-inverted", "integral constraint lower > upper",
+          solve(make(integral_constraints=lambda s, x, u, t, p: [(u.u ** 2, 1.0, 0.0)])), BoundsError,
+          ("integral_constraints()", "lower bound")),
         C("not-a-problem", "solve(object())", solve(object()), ProblemDefinitionError,
           ("expected an ocp.OptimalControlProblem",)),
         # -- method options and solve arguments ------------------------------------------------
@@ -195,6 +205,18 @@ def cases(tmpdir: str = "/tmp") -> list[Case]:
         C("guess-mismatch", "a guess array without matching times",
           solve(guess={"t": [0, 1, 2], "states": {"x": [0, 1]}}), MethodOptionError,
           ("guess of 'x'", "2 values", "3")),
+        C("unknown-option", "solver option max_iters for sqp (its option is max_iter)",
+          solve(solver="sqp", max_iters=5), MethodOptionError,
+          ("solver 'sqp' has no option 'max_iters'", "did you mean 'max_iter'?", "its options are:")),
+        C("ipopt-unknown-option", "IPOPT option tolerance (IPOPT's is tol)",
+          solve(solver="ipopt", tolerance=1e-9), MethodOptionError,
+          ("solver 'ipopt' has no option 'tolerance'", "nor is it one of IPOPT's")),
+        C("guess-unknown-key", "a guess dict with the key 'state' (for 'states')",
+          solve(guess={"state": {"x": 0.0}}), MethodOptionError,
+          ("unknown key(s) 'state'", "states, controls")),
+        C("guess-unknown-name", "a guess of a state 'speed' that the problem does not have",
+          solve(guess={"states": {"speed": 1.0}}), MethodOptionError,
+          ("'speed' under 'states'", "the states are: x, v")),
         # -- CLI input ------------------------------------------------------------------------
         C("param-syntax", "--param without '='", _params(["noequals"]), ParamError, ("NAME=VALUE",)),
         C("param-unknown", "--param bogus=1", _params(["bogus=1"]), ParamError,

@@ -37,7 +37,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ocp.errors import EvaluationError, MethodOptionError, UnknownOptionWarning
+from ocp.errors import EvaluationError, MethodOptionError, unknown_option
 from ocp.model import ProblemModel
 from ocp.nlp import NLP
 from ocp.scaling import constraint_scale, objective_scale, variable_scale
@@ -108,6 +108,7 @@ class Layout:
     defect_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (nx, n_defects) rows in g
     path_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))    # (n_path, n_colloc)
     boundary_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    integral_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     defect_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     # free mesh points: boundary ids (1..K-1) that are decision variables, their V indices and
     # tau bounds, and the linear maps tau = tau_map @ b, frac_c = frac_map @ b (b: all K+1 boundaries)
@@ -138,11 +139,11 @@ class Transcription:
     min_nodes: int = 1
     #: options this transcription accepts (name -> default)
     option_defaults: dict[str, Any] = {"scale": True}
+    #: the shared assembly integrates ``integral_constraints`` (a capability the front end checks)
+    supports_integral_constraints: bool = True
 
     def __init__(self, nodes: int | Sequence[int] | None = None, intervals: int = 1,
                  mesh: Sequence[float] | None = None, **options: Any):
-        import warnings
-
         free = options.pop("free_boundaries", None)
         #: {interval k: {control index: value}}: controls fixed on an interval (a known bang arc)
         self.fixed_controls = {int(k): {int(i): float(v) for i, v in d.items()}
@@ -151,18 +152,18 @@ class Transcription:
         self.nodes = self.default_nodes if nodes is None else nodes
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer, list, tuple, np.ndarray)):
             raise MethodOptionError(f"nodes must be a whole number >= {self.min_nodes}, got {nodes!r}")
+        if isinstance(self.nodes, np.integer):        # numpy integers are whole numbers too
+            self.nodes = int(self.nodes)
+        elif isinstance(self.nodes, (list, tuple, np.ndarray)):
+            self.nodes = [int(n) if isinstance(n, (int, np.integer)) and not isinstance(n, bool) else n
+                          for n in np.asarray(self.nodes, dtype=object).reshape(-1)]
         self.boundaries = mesh_boundaries(intervals, mesh)
         self.degrees = as_degrees(self.nodes, len(self.boundaries) - 1, self.min_nodes)
         self.free_boundaries = _check_free_boundaries(free, self.boundaries, self.min_boundary_gap)
         self.options = dict(self.option_defaults)
         for key, value in options.items():
             if key not in self.option_defaults:
-                warnings.warn(
-                    f"transcription {self.name!r} has no option {key!r} (ignored); its options are: "
-                    f"{', '.join(sorted(self.option_defaults)) or 'none'}",
-                    UnknownOptionWarning, stacklevel=3,
-                )
-                continue
+                raise unknown_option(f"transcription {self.name!r}", key, self.option_defaults)
             self.options[key] = value
 
     # -- hooks ------------------------------------------------------------------------
@@ -254,11 +255,16 @@ class Transcription:
     # -- guess ------------------------------------------------------------------------
     def initial_guess(self, model: ProblemModel, layout: Layout, guess: dict | None = None):
         """Physical guess: (t0, tf, p, X (nx, n_points), U (nu, n_colloc))."""
+        from ocp.guess import check_names
+
         g = dict(model.problem.guess() or {})
+        check_names(g, model, f"problem {model.name!r}: guess()")
         if guess:
+            check_names(guess, model, "the guess")
             g.update(guess)
-        t0 = float(g.get("t0", model.t0.guess if model.t0.free else model.t0.fixed))
-        tf = float(g.get("tf", model.tf.guess if model.tf.free else model.tf.fixed))
+        # a fixed time stays fixed (a guess's t0/tf only place its arrays on the time axis)
+        t0 = float(g.get("t0", model.t0.guess)) if model.t0.free else float(model.t0.fixed)
+        tf = float(g.get("tf", model.tf.guess)) if model.tf.free else float(model.tf.fixed)
         tg = g.get("t")
         if tg is not None and "tf" not in g and model.tf.free:
             tf = float(np.asarray(tg, float)[-1])
@@ -464,6 +470,25 @@ class Transcription:
                 gsc.append(np.array([1.0]))
                 row += 1
             wq = _free_quadrature(lay, lay.boundaries)
+        integral_rows = np.zeros(0, int)
+        if model.integral is not None:
+            # lo <= int_{t0}^{tf} q dt <= up with the running cost's quadrature
+            if not nc:
+                raise MethodOptionError(
+                    f"problem {model.name!r}: transcription {self.name!r} has no collocation points "
+                    "to integrate the integral constraints on")
+            ni = model.n_integral
+            Qc = model.integral.map(nc)(Xc, U, tc, Prep)                # ni x nc
+            Q = half * ca.mtimes(Qc, (ca.DM(w0) * fc_sym) if free else ca.DM(wq))
+            tcg = t0g + (tfg - t0g) * (lay.tau[lay.colloc] + 1) * 0.5
+            qv = at_guess(model.integral.map(nc), Xg[:, lay.colloc], Ug, tcg[None, :],
+                          np.tile(Pg[:, None], (1, nc))) @ wq * (tfg - t0g) * 0.5
+            qs = (constraint_scale(model.integral_lo, model.integral_up, np.abs(qv).reshape(-1))
+                  if use_scale else np.ones(ni))
+            g_parts.append(Q / ca.DM(qs))
+            lbg.append(model.integral_lo / qs); ubg.append(model.integral_up / qs); gsc.append(qs)
+            integral_rows = row + np.arange(ni)
+            row += ni
 
         # objective
         J = S(0)
@@ -489,6 +514,7 @@ class Transcription:
             meta={"transcription": self.name, "problem": model.name},
         )
         lay.defect_rows, lay.path_rows, lay.boundary_rows = defect_rows, path_rows, boundary_rows
+        lay.integral_rows = integral_rows
         lay.defect_interval = np.asarray(defect_interval, int)
         build = time.perf_counter() - t_start
         return TranscribedProblem(self, model, lay, nlp, wq, build)
@@ -532,6 +558,44 @@ class TranscribedProblem:
             "x0": np.asarray(lay.x_index[:, 0], int), "xf": np.asarray(lay.x_index[:, -1], int),
             "p": np.asarray(lay.p_index, int),
         }
+
+    def retarget(self, model: ProblemModel, guess: dict | None = None) -> "TranscribedProblem":
+        """This transcribed problem with ``model``'s fixed initial/final values and a new start.
+
+        ``model`` is this problem's model with other ``initial_index/value`` and
+        ``final_index/value`` (:func:`ocp.prepare`).  Fixed boundary values are bounds of
+        the first and last state variables, so only ``lbx``, ``ubx`` and ``x0`` change:
+        the NLP keeps its structure (:meth:`ocp.nlp.NLP.with_values`), its scaling and its
+        derivative functions.  The start point is ``guess`` (or the problem's guess)
+        through :meth:`Transcription.initial_guess`.
+        """
+        import dataclasses
+
+        tr, lay, nlp = self.transcription, self.layout, self.nlp
+        xs = nlp.x_scale
+        t0g, tfg, Pg, Xg, Ug = tr.initial_guess(model, lay, guess)
+        _check_guess_finite(model, Xg, Ug, Pg, t0g, tfg, lay)
+        x0 = nlp.unscale_x(nlp.x0)
+        x0[lay.x_index] = Xg
+        if model.nu:
+            x0[lay.u_index] = Ug
+        if model.np_:
+            x0[lay.p_index] = Pg
+        if lay.t0_index is not None:
+            x0[lay.t0_index] = t0g
+        if lay.tf_index is not None:
+            x0[lay.tf_index] = tfg
+        for k, d in tr.fixed_controls.items():
+            for i, v in d.items():
+                x0[lay.u_index[i, lay.interval_colloc[k]]] = v
+        lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+        for col, idx, val in ((0, model.initial_index, model.initial_value),
+                              (-1, model.final_index, model.final_value)):
+            ids = lay.x_index[:, col]
+            lbx[ids], ubx[ids] = model.x_lo / xs[ids], model.x_up / xs[ids]
+            lbx[ids[idx]] = ubx[ids[idx]] = np.asarray(val, float) / xs[ids[idx]]
+        new = nlp.with_values(x0=x0 / xs, lbx=lbx, ubx=ubx, lam_g0=None, lam_x0=None)
+        return dataclasses.replace(self, model=model, nlp=new, build_time=0.0)
 
     def solution(self, result, wall_time: float | None = None):
         """The :class:`ocp.Solution` of an :class:`ocp.nlp.NLPResult`."""
@@ -600,6 +664,8 @@ class TranscribedProblem:
                 "n_constraints": nlp.m,
                 "nodes": tr.nodes if isinstance(tr.nodes, int) else list(tr.nodes),
                 "intervals": tr.intervals,
+                # relative interval lengths (the mesh= argument; the optimised ones with free mesh points)
+                "mesh": [float(v) for v in np.diff(lay.boundaries) / 2.0],
                 "native_status": str(result.native_status),
                 "max_nlp_violation": float(nlp.violation(result.x, result.g)) if result.g is not None and len(result.g) == nlp.m else math.nan,
                 **{k: v for k, v in result.stats.items() if isinstance(v, (int, float, str, bool))},
@@ -609,6 +675,8 @@ class TranscribedProblem:
         if lam_g is not None:
             sol.extras["lam_path"] = lam_g[lay.path_rows].T.copy() if lay.path_rows.size else np.zeros((len(lay.colloc), 0))
             sol.extras["lam_boundary"] = lam_g[lay.boundary_rows].copy() if lay.boundary_rows.size else np.zeros(0)
+            # one multiplier per integral constraint (L = J + lam^T (int q dt) + ..., physical units)
+            sol.extras["lam_integral"] = lam_g[lay.integral_rows].copy() if lay.integral_rows.size else np.zeros(0)
             # mu(t) of the augmented Hamiltonian L + lam^T f + mu^T c at the collocation points:
             # the NLP multiplier over the physical quadrature weight (dt of that point)
             dt_w = (tf - t0) * 0.5 * quadrature
@@ -725,7 +793,7 @@ def _check_guess_finite(model: ProblemModel, X, U, P, t0, tf, lay: Layout) -> No
     Pm = np.tile(P[:, None], (1, nc)) if len(P) else np.zeros((0, nc))
     Xc = X[:, lay.colloc]
     checks = [("dynamics", model.dynamics), ("running_cost", model.running_cost),
-              ("path_constraints", model.path)]
+              ("path_constraints", model.path), ("integral_constraints", model.integral)]
     for name, fun in checks:
         if fun is None:
             continue

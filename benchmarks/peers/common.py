@@ -68,8 +68,10 @@ REFERENCE = {"brachistochrone": 1.80160312245, "double-integrator": 2.0, "quadro
 REFERENCE_NOTE = {
     "brachistochrone": "analytic (cycloid), benchmark-problems.md 2b",
     "double-integrator": "analytic, tf = 2 sqrt(D) with D = 1 (benchmark-problems.md 4a)",
-    "quadrotor": ("ocpkit's mesh refinement, LG, regularization 1e-4, converged to a max error "
-                  "estimate of 1e-6: 12.560700 (LGR 12.560699), docs/mesh-refinement.md"),
+    "quadrotor": ("the converged optimum established in docs/quadrotor.md (benchmarks/quadrotor_optimum.py): "
+                  "constraint-aware mesh refinement, LG and LGR, several initial meshes and guesses, "
+                  "12.56070 s to about 5e-6 s (the best of several nearby local optima; 12.5654, used "
+                  "before, came from coarse meshes)"),
     "hypersensitive": "closed form of the long-horizon optimum (problems/hypersensitive.py, 5a)",
     "orbit-raising": "YAPSS 1.5252777; converged LGR 1.5252777007 (problems/orbit_raising.py)",
     "goddard": "PMP construction 18744.4777 (Dymos asserts 18745, rtol 1e-4), benchmark-problems.md 6b",
