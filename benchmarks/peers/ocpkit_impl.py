@@ -62,12 +62,13 @@ def version() -> str:
     return ocp.__version__
 
 
-def solve(problem: str, rung: tuple, tol: float = 1e-8) -> dict:
+def solve(problem: str, rung: tuple, tol: float = 1e-8, time_limit: float | None = None) -> dict:
     kind = rung[0]
     t0 = time.perf_counter()
     prob = ocp.registry.get("problems", LIBRARY_NAME[problem])()
     tr = rung[1] or getattr(getattr(prob, "default_method", None), "transcription", None) or "lg"
-    kw: dict = {"transcription": tr, "solver": "ipopt", "options": {"tol": tol}, "verify": False}
+    kw: dict = {"transcription": tr, "solver": "ipopt", "verify": False,
+                "options": {"tol": tol, **({} if time_limit is None else {"max_wall_time": float(time_limit)})}}
     if kind == "refine":
         kw.update(nodes=4, intervals=10, mesh_tolerance=rung[2], max_mesh_iterations=30)
         if problem == "quadrotor":

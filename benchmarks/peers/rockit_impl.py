@@ -47,9 +47,11 @@ def version() -> str:
     return v("rockit-meco")
 
 
-def _opts(tol: float) -> dict:
-    return {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.tol": tol}
+def _opts(tol: float, time_limit: float | None = None) -> dict:
+    o = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": tol}
+    if time_limit is not None:
+        o["ipopt.max_wall_time"] = float(time_limit)
+    return o
 
 
 class _Guess:
@@ -354,14 +356,14 @@ def _stages_miser3(ocp: Ocp, rung):
     return (lambda sol: sum(float(sol(s).value(J)) for s, J in costs)), f"2 stages x MultipleShooting N={N} (rk){note}"
 
 
-def solve(problem: str, rung: tuple, tol: float = 1e-8) -> dict:
+def solve(problem: str, rung: tuple, tol: float = 1e-8, time_limit: float | None = None) -> dict:
     t0 = time.perf_counter()
     if problem in ("finite-burn-orbit-raise", "miser3"):
         ocp = Ocp()
         value, what = (_stages_fbor if problem == "finite-burn-orbit-raise" else _stages_miser3)(ocp, rung)
     else:
         ocp, value, what = _single(problem, rung)
-    ocp.solver("ipopt", _opts(tol))
+    ocp.solver("ipopt", _opts(tol, time_limit))
     status = "optimal"
     try:
         sol = ocp.solve()

@@ -15,7 +15,9 @@ compared value within ``common.TOLERANCE`` of ``common.REFERENCE``) **and
 whose next finer rung passes too** (``common.match_family``).  A family is
 also stopped when a rung costs more than twice the cheapest match found so
 far in another family (a finer rung of it cannot be cheaper), when its share
-of the time budget is spent, or at the end of its ladder.  Each family's
+of the time budget is spent (a rung may use what is left of the share: IPOPT's
+``max_wall_time`` for ocpkit and rockit; pycollo builds its IPOPT itself and
+has no such setting, so its rungs run uncapped), or at the end of its ladder.  Each family's
 matched rung is solved again (up to ``--repeat`` times, fastest kept); the
 library's method at matched accuracy is the cheapest of them.  *Cost* is the
 process's CPU time of setup + solve (``time.process_time``; every process has
@@ -52,10 +54,14 @@ COST = "cpu_time_s"   # what "costs" means: the process's CPU time (robust on a 
 
 
 # ------------------------------------------------------------------ child: one library, one problem
-def _quiet_solve(mod, problem: str, rung) -> dict:
+def _quiet_solve(mod, problem: str, rung, time_limit: float | None = None) -> dict:
     c0 = time.process_time()
+    import inspect
+
+    kw = {"time_limit": time_limit} if time_limit is not None and "time_limit" in inspect.signature(
+        mod.solve).parameters else {}
     with contextlib.redirect_stdout(io.StringIO()):
-        r = mod.solve(problem, tuple(rung))
+        r = mod.solve(problem, tuple(rung), **kw)
     r["cpu_time_s"] = time.process_time() - c0
     r["rel_error"] = relative_error(r["value"], REFERENCE[problem])
     return r
@@ -107,8 +113,11 @@ def child(library: str, problem: str, repeat: int, max_repeat_s: float, budget: 
                 f["stopped"] = f"time share ({share:.0f} s) spent"
                 break
             save(running=[fam, list(rung)], running_since=time.time())
+            # a rung may use what is left of its family's share (IPOPT's max_wall_time, where the
+            # library lets it be set): one rung that does not converge cannot take the whole case
+            left = max(share - (time.perf_counter() - t_fam), 1.0)
             try:
-                r = _quiet_solve(mod, problem, rung)
+                r = _quiet_solve(mod, problem, rung, left)
             except Exception as exc:  # noqa: BLE001
                 r = {"error": f"{type(exc).__name__}: {str(exc)[:300]}", "status": "error"}
             r["rung"] = list(rung)
