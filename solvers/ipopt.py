@@ -178,6 +178,11 @@ class Ipopt(Backend):
     hessian : {"exact", "limited-memory"}
     warm_start : bool
         Use the multipliers in the NLP (``lam_g0``/``lam_x0``) and IPOPT's warm-start options.
+    derivatives : {"auto", "structure", "ad"}
+        Where IPOPT's gradient, Jacobian and Hessian come from: the transcription's exact
+        structured derivatives (:attr:`ocp.NLP.derivatives`) or CasADi's AD of the NLP's
+        graph. ``"auto"`` (default): the structure from :data:`STRUCTURE_MIN_VARIABLES`
+        variables on, AD below (there its cheaper set-up outweighs the slower iterations).
 
     Any other option is passed to IPOPT as ``ipopt.<name>`` when it is one of IPOPT's own
     options (:func:`ipopt_options`, read from IPOPT; a string option's value must be one
@@ -191,7 +196,8 @@ class Ipopt(Backend):
     returns_multipliers = True
     passthrough_options = True
     option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
-                       "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None}
+                       "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None,
+                       "derivatives": "auto"}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -200,6 +206,9 @@ class Ipopt(Backend):
         if self.options["hessian"] not in ("exact", "limited-memory"):
             raise MethodOptionError(f"solver 'ipopt': option hessian={self.options['hessian']!r} is not "
                                     "one of: exact, limited-memory")
+        if self.options["derivatives"] not in ("auto", "structure", "ad"):
+            raise MethodOptionError(f"solver 'ipopt': option derivatives={self.options['derivatives']!r} is "
+                                    "not one of: auto, structure, ad")
         # the wrapper's own options that are IPOPT's go through IPOPT's list too
         self.check_native_options({k: self.options[k] for k in ("mu_strategy",)})
 
@@ -248,12 +257,26 @@ class Ipopt(Backend):
         opts.update(self.native_options)
         return opts
 
+    def uses_structure(self, nlp: NLP) -> bool:
+        """Whether IPOPT gets the NLP's structured derivatives (option ``derivatives``)."""
+        mode = self.options["derivatives"]
+        if mode == "ad" or nlp.derivative_functions is None:
+            return False
+        return mode == "structure" or nlp.n >= STRUCTURE_MIN_VARIABLES
+
     def prepare(self, nlp: NLP) -> "IpoptSession":
         """IPOPT built once for NLPs of ``nlp``'s structure (see :class:`IpoptSession`)."""
         return IpoptSession(self, nlp)
 
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         return IpoptSession(self, nlp).solve(nlp, progress)
+
+
+#: the NLP size from which ``derivatives="auto"`` takes the structured derivatives: below it the
+#: structure's set-up costs more than its faster iterations save (measured, docs/benchmarks.md:
+#: build + nlpsol set-up 18 -> 21 ms on the double integrator (37 variables) and 21 -> 25 ms on
+#: Bryson-Denham (80), for 1-2 ms less in all its iterations; MISER3's two phases 49 -> 111 ms CPU)
+STRUCTURE_MIN_VARIABLES = 100
 
 
 def exact_derivatives(nlp: NLP) -> dict[str, ca.Function]:
@@ -322,8 +345,12 @@ class IpoptSession:
             cb = _Progress(nlp, None)
             opts["iteration_callback"] = cb
             t0 = time.perf_counter()
-            opts.update(exact_derivatives(nlp))
-            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", exact_problem(nlp), opts)
+            if self.backend.uses_structure(nlp):
+                opts.update(exact_derivatives(nlp))
+                problem = exact_problem(nlp)
+            else:
+                problem = {"x": nlp.x, "f": nlp.f, "g": nlp.g}
+            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", problem, opts)
             self.build_time += time.perf_counter() - t0
             self._built[warm] = (solver, cb)
         return self._built[warm]

@@ -122,3 +122,24 @@ def test_structured_derivatives_equal_ad_on_a_longer_mesh(transcription):
     lam = np.random.default_rng(12).standard_normal(a.m)
     H, Hu = d["hess_lag"](x, 0.3, lam), d["hess_lag_triu"](x, 0.3, lam)
     np.testing.assert_allclose(np.array(ca.densify(Hu)), np.triu(np.array(ca.densify(H))), rtol=0, atol=1e-14)
+
+
+def test_ipopt_derivatives_option():
+    """``derivatives``: auto takes the structure from STRUCTURE_MIN_VARIABLES on and AD below;
+    structure and ad force either; anything else is an error before any solve."""
+    from solvers.ipopt import STRUCTURE_MIN_VARIABLES, Ipopt
+
+    model = ocp.compile_problem(registry.get("problems", "double-integrator")())
+    small = resolve_transcription("lg", 4, 2, None, {}).transcribe(model).nlp
+    large = resolve_transcription("lg", 4, 40, None, {}).transcribe(model).nlp
+    assert small.n < STRUCTURE_MIN_VARIABLES <= large.n
+    assert not Ipopt().uses_structure(small) and Ipopt().uses_structure(large)
+    assert Ipopt(derivatives="structure").uses_structure(small)
+    assert not Ipopt(derivatives="ad").uses_structure(large)
+    plain = resolve_transcription("lg", 4, 40, None, {"structured": False}).transcribe(model).nlp
+    assert not Ipopt(derivatives="structure").uses_structure(plain)      # nothing to use
+    with pytest.raises(ocp.MethodOptionError, match="derivatives='exact'.*auto, structure, ad"):
+        ocp.solve("double-integrator", options={"derivatives": "exact"})
+    a = ocp.solve("double-integrator", options={"derivatives": "structure"}, verify=False)
+    b = ocp.solve("double-integrator", options={"derivatives": "ad"}, verify=False)
+    assert a.success and b.success and a.objective == pytest.approx(b.objective, rel=1e-10)

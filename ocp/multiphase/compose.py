@@ -273,7 +273,7 @@ def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.
     block_rows = sum(tps[n].nlp.m for n in names)
     extra = ca.vertcat(*g_parts[len(names):]) if len(g_parts) > len(names) else ca.MX(0, 1)
     derivatives = None
-    if all(tps[n].nlp.derivatives is not None for n in names):
+    if all(tps[n].nlp.derivative_functions is not None for n in names):
         def derivatives():
             return _composed_derivatives(V, [blocks[n] for n in names], N, fs, extra, mission_J)
     nlp = NLP(
