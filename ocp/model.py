@@ -8,6 +8,8 @@ model only; they never call the user's methods themselves.
 
 from __future__ import annotations
 
+import functools
+
 import math
 import re
 from dataclasses import dataclass, field
@@ -263,6 +265,7 @@ def _edit_distance(a: str, b: str) -> int:
     return d[len(a)][len(b)]
 
 
+@functools.lru_cache(maxsize=4096)
 def resembled_hook(name: str) -> str | None:
     """The hook (:data:`HOOKS`) that ``name`` looks like a misspelling of, or None.
 

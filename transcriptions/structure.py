@@ -141,17 +141,32 @@ def mapped(fn: ca.Function, N: int, chunk: int | None = None) -> ca.Function:
     that function mapped serially over the chunks, the remainder expanded on its own."""
     chunk = CHUNK if chunk is None else int(chunk)
     if N <= chunk:
-        return fn.map(N).expand()
+        return _expanded_map(fn, N)
     q, r = divmod(N, chunk)
-    inner = fn.map(chunk).expand().map(q)
+    inner = _expanded_map(fn, chunk).map(q)
     if not r:
         return inner
-    rest = fn.map(r).expand()
+    rest = _expanded_map(fn, r)
     k = q * chunk
     args = [ca.MX.sym(f"a{i}", fn.size1_in(i), N) for i in range(fn.n_in())]
     outs = [ca.horzcat(a, b) for a, b in zip(inner.call([x[:, :k] for x in args]),
                                              rest.call([x[:, k:] for x in args]))]
     return ca.Function(f"{fn.name()}_map{N}", args, outs)
+
+
+_EXPANDED: dict[tuple[str, int], ca.Function] = {}
+
+
+def _expanded_map(fn: ca.Function, n: int) -> ca.Function:
+    """``fn.map(n).expand()``, cached by the function's serialisation: the phases of a mission
+    that share their functions, and every mesh of a refinement, expand each chunk once."""
+    key = (fn.serialize(), n)
+    out = _EXPANDED.get(key)
+    if out is None:
+        if len(_EXPANDED) > 512:
+            _EXPANDED.clear()
+        out = _EXPANDED[key] = fn.map(n).expand()
+    return out
 
 
 def _block_entries(block: ca.Sparsity, N: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
