@@ -29,6 +29,7 @@ Hooks a subclass provides, in the order the front end uses them:
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -519,13 +520,14 @@ class Transcription:
 
         f_expr, g_expr, derivatives = J / fs, ca.vertcat(*g_parts), None
         if not free and bool(self.options.get("structured", True)):
-            st = _structure(model, lay, x_scale, sx, Ag_t=(A_rows, A_cols, A_vals), Bg_t=(B_rows, B_cols, B_vals),
-                            nd=nd_total, wq=wq, gs=gs if path_rows.size else None,
-                            es=es if boundary_rows.size else None, qs=qs if model.integral is not None else None,
-                            rows=row, fs=fs, stf=stf)
             # f and g stay the expression graph (what every backend evaluates or differentiates
-            # itself); a backend that asks for ``nlp.derivatives`` gets the structure's exact ones
-            derivatives = lambda: st.functions(V)  # noqa: E731 - built when a backend asks
+            # itself); a backend that asks for ``nlp.derivatives`` gets the structure's exact
+            # ones, built then (the IPOPT backend does not ask below 100 variables)
+            derivatives = functools.partial(
+                _structured_functions, V, model, lay, x_scale.copy(), np.array(sx), Ag_t=(A_rows, A_cols, A_vals),
+                Bg_t=(B_rows, B_cols, B_vals), nd=nd_total, wq=np.array(wq), gs=gs if path_rows.size else None,
+                es=es if boundary_rows.size else None, qs=qs if model.integral is not None else None,
+                rows=row, fs=fs, stf=stf)
         nlp = NLP(
             x=V, f=f_expr, g=g_expr,
             lbx=lbx / x_scale, ubx=ubx / x_scale,
@@ -825,6 +827,11 @@ def _structure(model: ProblemModel, lay: Layout, x_scale: np.ndarray, sx: np.nda
                                sps.csc_matrix(np.array([[1.0 / fs]]))))
     obj = Structure(n, sps.csc_matrix((1, n)), np.zeros(1), parts)
     return NLPStructure(obj, con)
+
+
+def _structured_functions(V: ca.MX, *args, **kwargs) -> dict[str, ca.Function]:
+    """The exact derivative functions of the NLP from its structure (:func:`_structure`)."""
+    return _structure(*args, **kwargs).functions(V)
 
 
 def _quadrature(lay: Layout, boundaries: np.ndarray) -> np.ndarray:
