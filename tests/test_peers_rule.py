@@ -76,3 +76,31 @@ def test_ocpkit_solves_a_multiphase_rung_at_matched_accuracy():
     assert r["status"] == "optimal"
     assert common.relative_error(r["value"], common.REFERENCE["miser3"]) < common.TOLERANCE["miser3"]
     assert r["n_variables"] > 0 and r["iterations"] > 0
+
+
+def test_a_rung_gets_what_is_left_of_its_time_share_where_the_library_takes_a_limit():
+    """run._quiet_solve passes ``time_limit`` to a library whose solve accepts it (ocpkit and
+    rockit: IPOPT's max_wall_time) and calls one that does not (pycollo) without it."""
+    import types
+
+    seen = []
+
+    def with_limit(problem, rung, tol=1e-8, time_limit=None):
+        seen.append(time_limit)
+        return {"value": common.REFERENCE[problem], "status": "optimal", "wall_time_s": 0.0}
+
+    def without_limit(problem, rung, tol=1e-8):
+        seen.append("none")
+        return {"value": common.REFERENCE[problem], "status": "optimal", "wall_time_s": 0.0}
+
+    run._quiet_solve(types.SimpleNamespace(solve=with_limit), "miser3", ("h", 1), 12.5)
+    run._quiet_solve(types.SimpleNamespace(solve=without_limit), "miser3", ("h", 1), 12.5)
+    run._quiet_solve(types.SimpleNamespace(solve=with_limit), "miser3", ("h", 1))
+    assert seen == [12.5, "none", None]
+
+
+def test_ocpkit_rung_stops_at_its_time_limit():
+    import ocpkit_impl
+
+    r = ocpkit_impl.solve("quadrotor", ("fixed", None, 4, 128), time_limit=0.5)
+    assert r["status"] == "max_time" and r["wall_time_s"] < 30
