@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/derivative_speed.py [--problems all|name,...] [--repeat 3] [--json out.json]
+    python benchmarks/derivative_speed.py [--problems all|name,...] [--repeat 5] [--json out.json]
 
 For each problem (its default method; the quadrotor at LG 30 nodes) the NLP is built
 (``build``: compile + transcribe) and solved by IPOPT (exact Hessian, tol 1e-8) in three forms,
@@ -113,7 +113,7 @@ def table(rows: list[dict]) -> str:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", default="all")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")

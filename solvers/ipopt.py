@@ -309,6 +309,8 @@ def exact_problem(nlp: NLP) -> dict[str, ca.MX]:
     d = nlp.derivatives
     if not d:
         return {"x": nlp.x, "f": nlp.f, "g": nlp.g}
+    if "f" in d and "g" in d:           # values alone (grad_f and jac_g also differentiate)
+        return {"x": nlp.x, "f": d["f"](nlp.x), "g": d["g"](nlp.x)}
     return {"x": nlp.x, "f": d["grad_f"](nlp.x)[0], "g": d["jac_g"](nlp.x)[0]}
 
 

@@ -101,6 +101,20 @@ class Pointwise:
     def _hess_map(self) -> ca.Function:
         return mapped(self.hess, self.N)
 
+    @cached_property
+    def _value_jac_map(self) -> ca.Function:
+        """phi and dphi/dz in one mapped evaluation (the shared subexpressions once)."""
+        zs = ca.SX.sym("z", self.nz)
+        y = self.phi(zs)
+        both = ca.Function(f"{self.phi.name()}_vjac", [zs], [y, ca.jacobian(y, zs)])
+        return mapped(both, self.N)
+
+    def value_and_jac_nonzeros(self, v: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """The rows' values (like :meth:`values`) and the stacked block nonzeros of dphi/dz
+        (like :meth:`jac_nonzeros`) from one evaluation of the points."""
+        y, J = self._value_jac_map(self.args(v))
+        return ca.mtimes(self._S, ca.reshape(y, -1, 1)), ca.reshape(J.nz[:], -1, 1)
+
     def values(self, v: ca.MX) -> ca.MX:
         return ca.mtimes(self._S, ca.reshape(self._phi_map(self.args(v)), -1, 1))
 
@@ -304,16 +318,24 @@ class NLPStructure:
         lam = ca.MX.sym("lam_g", self.g.rows)
         n = self.f.n
 
-        def jac(st: Structure) -> ca.MX:
-            return assemble(st.rows, n, [p.jac_terms() for p in st.parts],
-                            [p.jac_nonzeros(v) for p in st.parts], const=st.C)
+        def value_jac(st: Structure) -> tuple[ca.MX, ca.MX]:
+            both = [p.value_and_jac_nonzeros(v) for p in st.parts]
+            val = ca.mtimes(dm(st.C), v) + ca.DM(st.c)
+            for y, _ in both:
+                val = val + y
+            return val, assemble(st.rows, n, [p.jac_terms() for p in st.parts], [J for _, J in both],
+                                 const=st.C)
 
         hp = [(p, sigma) for p in self.f.parts] + [(p, lam) for p in self.g.parts]
         hterms = [p.hess_terms() for p, _ in hp]
         hnz = [p.hess_nonzeros(v, mu) for p, mu in hp]
+        fv, fj = value_jac(self.f)
+        gv, gj = value_jac(self.g)
         return {
-            "grad_f": ca.Function("grad_f", [v], [self.f.values(v), jac(self.f).T]),
-            "jac_g": ca.Function("jac_g", [v], [self.g.values(v), jac(self.g)]),
+            "f": ca.Function("f", [v], [self.f.values(v)]),
+            "g": ca.Function("g", [v], [self.g.values(v)]),
+            "grad_f": ca.Function("grad_f", [v], [fv, fj.T]),
+            "jac_g": ca.Function("jac_g", [v], [gv, gj]),
             "hess_lag": ca.Function("hess_lag", [v, sigma, lam], [assemble(n, n, hterms, hnz)]),
             "hess_lag_triu": ca.Function("hess_lag_triu", [v, sigma, lam],
                                          [assemble(n, n, hterms, hnz, upper=True)]),
