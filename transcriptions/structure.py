@@ -59,7 +59,7 @@ class Pointwise:
         self.nz = int(self.phi.size1_in(0))
         self.ny = int(self.phi.size1_out(0))
         self.Z, self.S = sp.csc_matrix(self.Z), sp.csc_matrix(self.S)
-        self._Z, self._S, self._ZT = dm(self.Z), dm(self.S), dm(self.Z.T)
+        self._Z, self._S = dm(self.Z), dm(self.S)
 
     @cached_property
     def jac(self) -> ca.Function:
@@ -74,17 +74,6 @@ class Pointwise:
         w = ca.SX.sym("w", self.ny)
         return ca.Function(f"{self.phi.name()}_hess", [zs, w], [ca.hessian(ca.dot(w, self.phi(zs)), zs)[0]])
 
-    def at(self, v: np.ndarray) -> np.ndarray:
-        """The rows' values at a numerical ``v`` (without building any derivative)."""
-        zs = (self.Z @ np.asarray(v, float) + self.z).reshape(self.N, self.nz).T
-        y = np.asarray(self.phi.map(self.N)(zs), float).reshape(-1, order="F")
-        return self.S @ y
-
-    def scale_rows(self, r: np.ndarray) -> None:
-        """Multiply the rows of ``S`` by ``r``."""
-        self.S = sp.csc_matrix(sp.diags(r) @ self.S)
-        self._S = dm(self.S)
-
     def args(self, v: ca.MX) -> ca.MX:
         """The points' arguments, nz x N."""
         return ca.reshape(ca.mtimes(self._Z, v) + ca.DM(self.z), self.nz, self.N)
@@ -92,10 +81,6 @@ class Pointwise:
     @cached_property
     def _phi_map(self) -> ca.Function:
         return mapped(self.phi, self.N)
-
-    @cached_property
-    def _jac_map(self) -> ca.Function:
-        return mapped(self.jac, self.N)
 
     @cached_property
     def _hess_map(self) -> ca.Function:
@@ -110,8 +95,8 @@ class Pointwise:
         return mapped(both, self.N)
 
     def value_and_jac_nonzeros(self, v: ca.MX) -> tuple[ca.MX, ca.MX]:
-        """The rows' values (like :meth:`values`) and the stacked block nonzeros of dphi/dz
-        (like :meth:`jac_nonzeros`) from one evaluation of the points."""
+        """The rows' values (like :meth:`values`) and the stacked nonzeros of the mapped dphi/dz
+        blocks (N * nnz(block)) from one evaluation of the points."""
         y, J = self._value_jac_map(self.args(v))
         return ca.mtimes(self._S, ca.reshape(y, -1, 1)), ca.reshape(J.nz[:], -1, 1)
 
@@ -121,10 +106,6 @@ class Pointwise:
     # -- derivatives as nonzero maps: J = C + S blk Z and H = Z^T blk Z are linear in
     # the nonzeros of the mapped blocks, so each is one constant sparse matrix times the stacked
     # block nonzeros (no sparse-times-sparse product of symbolic matrices per evaluation)
-    def jac_nonzeros(self, v: ca.MX) -> ca.MX:
-        """The nonzeros of the mapped dphi/dz blocks, stacked (N * nnz(block))."""
-        return ca.reshape(self._jac_map(self.args(v)).nz[:], -1, 1)
-
     def hess_nonzeros(self, v: ca.MX, mu: ca.MX) -> ca.MX:
         """The nonzeros of the mapped d2 (w^T phi)/dz2 blocks, w = S^T mu, stacked."""
         w = ca.reshape(ca.mtimes(self._S.T, mu), self.ny, self.N)
@@ -245,13 +226,6 @@ class Structure:
     def rows(self) -> int:
         return int(self.C.shape[0])
 
-    def at(self, v: np.ndarray) -> np.ndarray:
-        """The rows' values at a numerical ``v``."""
-        out = self.C @ np.asarray(v, float) + self.c
-        for p in self.parts:
-            out = out + p.at(v)
-        return out
-
     def fold_affine(self) -> None:
         """Move every part whose ``phi`` is affine into ``C`` and ``c`` (linear dynamics, boundary
         conditions, linear costs and path rows then cost nothing in the Jacobian or Hessian)."""
@@ -269,31 +243,11 @@ class Structure:
             self.c = self.c + p.S @ (blk @ p.z + np.tile(y0, p.N))
         self.parts = keep
 
-    def scale_rows(self, r: np.ndarray) -> None:
-        """Multiply every row by ``r`` (e.g. the objective row by ``1 / f_scale``)."""
-        self.C = sp.csc_matrix(sp.diags(r) @ self.C)
-        self.c = self.c * r
-        for p in self.parts:
-            p.scale_rows(r)
-
     def values(self, v: ca.MX) -> ca.MX:
         out = ca.mtimes(dm(self.C), v) + ca.DM(self.c)
         for p in self.parts:
             out = out + p.values(v)
         return out
-
-    def jacobian(self, v: ca.MX) -> ca.MX:
-        J = ca.MX(dm(self.C))
-        for p in self.parts:
-            J = J + p.jacobian(v)
-        return J
-
-    def hessian(self, v: ca.MX, mu: ca.MX) -> ca.MX:
-        H = ca.MX(self.n, self.n)
-        for p in self.parts:
-            H = H + p.hessian(v, mu)
-        return H
-
 
 
 @dataclass
