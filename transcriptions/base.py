@@ -397,9 +397,9 @@ class Transcription:
             wq_sym = ca.mtimes(ca.DM(lay.quad_map), Bvec)    # nc x 1: quadrature weights in tau
             # d tau / d xi of each interval, linear in the boundaries
             K = len(lay.schemes)
-            half_len = ca.mtimes(ca.DM(_sparse(sum(([k, k] for k in range(K)), []),
-                                               sum(([k, k + 1] for k in range(K)), []),
-                                               [-0.5, 0.5] * K, K, K + 1)), Bvec)
+            ks = np.arange(K)
+            half_len = ca.mtimes(ca.DM(_sparse(np.repeat(ks, 2), np.c_[ks, ks + 1].ravel(),
+                                               np.tile([-0.5, 0.5], K), K, K + 1)), Bvec)
         else:
             tau = ca.DM(lay.tau).T
         times = T0 + half * (tau + 1.0)                    # 1 x npts
@@ -518,7 +518,7 @@ class Transcription:
             )
         fs = objective_scale(f0) if use_scale else 1.0
 
-        f_expr, g_expr, derivatives = J / fs, ca.vertcat(*g_parts), None
+        derivatives = None
         if not free and bool(self.options.get("structured", True)):
             # f and g stay the expression graph (what every backend evaluates or differentiates
             # itself); a backend that asks for ``nlp.derivatives`` gets the structure's exact
@@ -529,7 +529,7 @@ class Transcription:
                 es=es if boundary_rows.size else None, qs=qs if model.integral is not None else None,
                 rows=row, fs=fs, stf=stf)
         nlp = NLP(
-            x=V, f=f_expr, g=g_expr,
+            x=V, f=J / fs, g=ca.vertcat(*g_parts),
             lbx=lbx / x_scale, ubx=ubx / x_scale,
             lbg=np.concatenate(lbg), ubg=np.concatenate(ubg),
             x0=x0 / x_scale, x_scale=x_scale, g_scale=np.concatenate(gsc), f_scale=fs,
