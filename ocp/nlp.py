@@ -126,9 +126,10 @@ class NLP:
     def derivatives(self) -> dict[str, ca.Function] | None:
         """Exact derivative functions of this NLP in ``x`` (scaled), or None.
 
-        ``grad_f(x) -> (f, grad_f)``, ``jac_g(x) -> (g, jac_g)`` and
+        ``f(x)``, ``g(x)``, ``grad_f(x) -> (f, grad_f)``, ``jac_g(x) -> (g, jac_g)``,
         ``hess_lag(x, sigma, lam_g) -> H`` (the full symmetric Hessian of
-        ``sigma f + lam_g^T g``): what CasADi's AD would give, built from the
+        ``sigma f + lam_g^T g``) and ``hess_lag_triu`` (its upper triangle, what
+        IPOPT takes): what CasADi's AD would give, built from the
         structure of the transcription instead of the expression graph (much
         cheaper to evaluate; see :mod:`transcriptions.structure`).
         """

@@ -293,7 +293,7 @@ def exact_derivatives(nlp: NLP) -> dict[str, ca.Function]:
     f, grad = d["grad_f"](x)
     grad = ca.densify(grad)           # the interface copies a dense gradient
     g, jac = d["jac_g"](x)
-    hess = d["hess_lag_triu"](x, lam_f, lam_g) if "hess_lag_triu" in d else ca.triu(d["hess_lag"](x, lam_f, lam_g))
+    hess = d["hess_lag_triu"](x, lam_f, lam_g)
     return {
         "grad_f": ca.Function("nlp_grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
         "jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
@@ -309,9 +309,7 @@ def exact_problem(nlp: NLP) -> dict[str, ca.MX]:
     d = nlp.derivatives
     if not d:
         return {"x": nlp.x, "f": nlp.f, "g": nlp.g}
-    if "f" in d and "g" in d:           # values alone (grad_f and jac_g also differentiate)
-        return {"x": nlp.x, "f": d["f"](nlp.x), "g": d["g"](nlp.x)}
-    return {"x": nlp.x, "f": d["grad_f"](nlp.x)[0], "g": d["jac_g"](nlp.x)[0]}
+    return {"x": nlp.x, "f": d["f"](nlp.x), "g": d["g"](nlp.x)}
 
 
 class IpoptSession:

@@ -17,8 +17,9 @@ points) and the constant matrices::
 
 so no expression graph of the whole NLP is differentiated (what made CasADi's
 AD of the MX skeleton the largest part of an iteration: the quadrotor at LG 30
-spent 0.37 s of 1.29 s in its Jacobian, the expanded SX NLP 0.02 s), and
-nothing is expanded (the set-up stays that of one point's functions).
+spent 0.37 s of 1.29 s in its Jacobian, the expanded SX NLP 0.02 s), and only
+chunks of one point's functions are expanded (:func:`mapped`), so the set-up
+does not grow with the mesh.
 """
 
 from __future__ import annotations
@@ -62,10 +63,11 @@ class Pointwise:
         self._Z, self._S = dm(self.Z), dm(self.S)
 
     @cached_property
-    def jac(self) -> ca.Function:
-        """dphi/dz at one point (SX)."""
+    def value_jac(self) -> ca.Function:
+        """phi and dphi/dz at one point (SX), in one function (the shared subexpressions once)."""
         zs = ca.SX.sym("z", self.nz)
-        return ca.Function(f"{self.phi.name()}_jac", [zs], [ca.jacobian(self.phi(zs), zs)])
+        y = self.phi(zs)
+        return ca.Function(f"{self.phi.name()}_vjac", [zs], [y, ca.jacobian(y, zs)])
 
     @cached_property
     def hess(self) -> ca.Function:
@@ -88,11 +90,7 @@ class Pointwise:
 
     @cached_property
     def _value_jac_map(self) -> ca.Function:
-        """phi and dphi/dz in one mapped evaluation (the shared subexpressions once)."""
-        zs = ca.SX.sym("z", self.nz)
-        y = self.phi(zs)
-        both = ca.Function(f"{self.phi.name()}_vjac", [zs], [y, ca.jacobian(y, zs)])
-        return mapped(both, self.N)
+        return mapped(self.value_jac, self.N)
 
     def value_and_jac_nonzeros(self, v: ca.MX) -> tuple[ca.MX, ca.MX]:
         """The rows' values (like :meth:`values`) and the stacked nonzeros of the mapped dphi/dz
@@ -114,7 +112,7 @@ class Pointwise:
     def jac_terms(self):
         """``(i, j, value, e)``: entry (i, j) of this part's Jacobian gets ``value`` times the
         e-th stacked block nonzero (duplicates to be summed)."""
-        r, c = _block_entries(self.jac.sparsity_out(0), self.N, self.ny, self.nz)
+        r, c = _block_entries(self.value_jac.sparsity_out(1), self.N, self.ny, self.nz)
         return _outer_pairs(sp.csr_matrix(self.S.T)[r], sp.csr_matrix(self.Z)[c])
 
     def hess_terms(self):
@@ -232,7 +230,7 @@ class Structure:
         keep = []
         for p in self.parts:
             zs = ca.SX.sym("z", p.nz)
-            J = ca.jacobian(p.phi(zs), zs)
+            J = p.value_jac(zs)[1]
             if ca.depends_on(J, zs):
                 keep.append(p)
                 continue
@@ -243,8 +241,12 @@ class Structure:
             self.c = self.c + p.S @ (blk @ p.z + np.tile(y0, p.N))
         self.parts = keep
 
+    def linear(self, v: ca.MX) -> ca.MX:
+        """``C v + c``."""
+        return ca.mtimes(dm(self.C), v) + ca.DM(self.c)
+
     def values(self, v: ca.MX) -> ca.MX:
-        out = ca.mtimes(dm(self.C), v) + ca.DM(self.c)
+        out = self.linear(v)
         for p in self.parts:
             out = out + p.values(v)
         return out
@@ -264,9 +266,10 @@ class NLPStructure:
     def functions(self, v: ca.MX) -> dict[str, ca.Function]:
         """The exact derivative functions of the NLP in the variables ``v`` (scaled units).
 
+        The keys of :attr:`ocp.NLP.derivatives`: ``f(x)``, ``g(x)``,
         ``grad_f(x) -> (f, grad)``, ``jac_g(x) -> (g, jac)``,
         ``hess_lag(x, sigma, lam_g) -> H`` (the full symmetric Hessian of
-        ``sigma f + lam_g^T g``).
+        ``sigma f + lam_g^T g``) and ``hess_lag_triu`` (its upper triangle).
         """
         sigma = ca.MX.sym("sigma")
         lam = ca.MX.sym("lam_g", self.g.rows)
@@ -274,7 +277,7 @@ class NLPStructure:
 
         def value_jac(st: Structure) -> tuple[ca.MX, ca.MX]:
             both = [p.value_and_jac_nonzeros(v) for p in st.parts]
-            val = ca.mtimes(dm(st.C), v) + ca.DM(st.c)
+            val = st.linear(v)
             for y, _ in both:
                 val = val + y
             return val, assemble(st.rows, n, [p.jac_terms() for p in st.parts], [J for _, J in both],

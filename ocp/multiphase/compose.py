@@ -270,7 +270,6 @@ def compose(mission: MissionModel, tps: dict[str, Any], ends_maps: dict[str, ca.
     fs = objective_scale(f0) if scale else 1.0
 
     mission_J = (mission.objective(E) / fs) if mission.objective is not None else None
-    block_rows = sum(tps[n].nlp.m for n in names)
     extra = ca.vertcat(*g_parts[len(names):]) if len(g_parts) > len(names) else ca.MX(0, 1)
     derivatives = None
     if all(tps[n].nlp.derivative_functions is not None for n in names):
@@ -297,7 +296,7 @@ def _composed_derivatives(V: ca.MX, blocks: list[Block], N: int, fs: float, extr
     sigma = ca.MX.sym("sigma")
     m_blocks = sum(b.tp.nlp.m for b in blocks)
     lam = ca.MX.sym("lam_g", m_blocks + extra.shape[0])
-    f, grads, gs, jacs, hess = ca.MX(0), [], [], [], []
+    f, fv, grads, gs, gvs, jacs, hess = ca.MX(0), ca.MX(0), [], [], [], [], []
     for b in blocks:
         d, nb = b.tp.nlp.derivatives, b.tp.nlp
         w = float(nb.f_scale) / fs
@@ -305,8 +304,10 @@ def _composed_derivatives(V: ca.MX, blocks: list[Block], N: int, fs: float, extr
         fb, gradb = d["grad_f"](vb)
         gb, Jb = d["jac_g"](vb)
         f = f + w * fb
+        fv = fv + w * d["f"](vb)
         grads.append(w * gradb)
         gs.append(gb)
+        gvs.append(d["g"](vb))
         jacs.append(ca.horzcat(ca.MX(nb.m, b.offset), Jb, ca.MX(nb.m, N - b.offset - nb.n)))
         hess.append(d["hess_lag"](vb, w * sigma, lam[b.rows]))
     grad = ca.vertcat(*grads, ca.MX(N - sum(b.n for b in blocks), 1))
@@ -314,13 +315,16 @@ def _composed_derivatives(V: ca.MX, blocks: list[Block], N: int, fs: float, extr
     lag_extra = ca.dot(lam[m_blocks:], extra) if extra.shape[0] else ca.MX(0)
     if mission_J is not None:
         f = f + mission_J
+        fv = fv + mission_J
         grad = grad + ca.gradient(mission_J, V)
         lag_extra = lag_extra + sigma * mission_J
     H = H + ca.hessian(lag_extra, V)[0]
     g = ca.vertcat(*gs, extra)
     J = ca.vertcat(*jacs, ca.jacobian(extra, V)) if extra.shape[0] else ca.vertcat(*jacs)
-    return {"grad_f": ca.Function("grad_f", [V], [f, grad]), "jac_g": ca.Function("jac_g", [V], [g, J]),
-            "hess_lag": ca.Function("hess_lag", [V, sigma, lam], [H])}
+    return {"f": ca.Function("f", [V], [fv]), "g": ca.Function("g", [V], [ca.vertcat(*gvs, extra)]),
+            "grad_f": ca.Function("grad_f", [V], [f, grad]), "jac_g": ca.Function("jac_g", [V], [g, J]),
+            "hess_lag": ca.Function("hess_lag", [V, sigma, lam], [H]),
+            "hess_lag_triu": ca.Function("hess_lag_triu", [V, sigma, lam], [ca.triu(H)])}
 
 
 def _ident(name: str) -> str:
