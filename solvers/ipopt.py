@@ -18,6 +18,7 @@ import numpy as np
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from .base import Backend
+from .threads import blas_threads
 
 #: IPOPT's ``return_status`` strings (as CasADi reports them) -> normalised status.
 STATUS_MAP = {
@@ -183,6 +184,15 @@ class Ipopt(Backend):
         structured derivatives (:attr:`ocp.NLP.derivatives`) or CasADi's AD of the NLP's
         graph. ``"auto"`` (default): the structure from :data:`STRUCTURE_MIN_VARIABLES`
         variables on, AD below (there its cheaper set-up outweighs the slower iterations).
+    blas_threads : int or None
+        BLAS threads during the solve, in CasADi's OpenBLAS (MUMPS') and numpy's
+        (:mod:`solvers.threads`; default 1: more threads cost CPU time and no wall time on
+        these small kernels; None leaves the libraries' own setting).
+
+    MUMPS' weighted-matching permutation and scaling (IPOPT's ``mumps_permuting_scaling``,
+    default 7) is switched off (0) from :data:`MUMPS_MATCHING_MAX_VARIABLES` variables on: its
+    cost in MUMPS' analysis grows quadratically with the mesh (docs/benchmarks.md); passing
+    ``mumps_permuting_scaling`` sets it for every size.
 
     Any other option is passed to IPOPT as ``ipopt.<name>`` when it is one of IPOPT's own
     options (:func:`ipopt_options`, read from IPOPT; a string option's value must be one
@@ -197,7 +207,7 @@ class Ipopt(Backend):
     passthrough_options = True
     option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
                        "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None,
-                       "derivatives": "auto"}
+                       "derivatives": "auto", "blas_threads": 1}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -211,6 +221,10 @@ class Ipopt(Backend):
                                     "not one of: auto, structure, ad")
         # the wrapper's own options that are IPOPT's go through IPOPT's list too
         self.check_native_options({k: self.options[k] for k in ("mu_strategy",)})
+        bt = self.options["blas_threads"]
+        if bt is not None and (isinstance(bt, bool) or not isinstance(bt, (int, np.integer)) or bt < 1):
+            raise MethodOptionError(f"solver 'ipopt': option blas_threads={bt!r} is not a positive "
+                                    "integer or None")
 
     @classmethod
     def check_native_options(cls, options: dict[str, Any]) -> None:
@@ -257,6 +271,19 @@ class Ipopt(Backend):
         opts.update(self.native_options)
         return opts
 
+    def ipopt_options(self, nlp: NLP, warm: bool) -> dict[str, Any]:
+        """IPOPT's options for a solve of ``nlp`` (its size decides MUMPS' matching, see the
+        class docstring), cold or in IPOPT's warm-start mode."""
+        o = dict(self._ipopt_options())
+        if nlp.n >= MUMPS_MATCHING_MAX_VARIABLES and "mumps_permuting_scaling" not in o:
+            o["mumps_permuting_scaling"] = 0
+        if not warm:
+            for k in ("warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push"):
+                o.pop(k, None)
+            if "mu_init" not in self.native_options:
+                o.pop("mu_init", None)
+        return o
+
     def uses_structure(self, nlp: NLP) -> bool:
         """Whether IPOPT gets the NLP's structured derivatives (option ``derivatives``)."""
         mode = self.options["derivatives"]
@@ -271,6 +298,13 @@ class Ipopt(Backend):
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         return IpoptSession(self, nlp).solve(nlp, progress)
 
+
+#: the NLP size from which MUMPS' weighted matching (``mumps_permuting_scaling``) is off unless
+#: asked for: measured on orbit raising (LG 5 points per interval), IPOPT's whole solve with
+#: and without it: 5,804 variables 2.8 / 2.5 s, 29,004: 20.9 / 7.9 s (its analysis 10.0 / 0.4
+#: s), 58,004: 64.0 / 22.0 s; on the library (all below this size) the iterations change on
+#: two of 16 problems (free-flying robot 72 -> 49, quadrotor 51 -> 57), so small NLPs keep it
+MUMPS_MATCHING_MAX_VARIABLES = 5000
 
 #: the NLP size from which ``derivatives="auto"`` takes the structured derivatives: below it the
 #: structure's set-up costs more than its faster iterations save (measured, docs/benchmarks.md:
@@ -333,12 +367,7 @@ class IpoptSession:
 
     def _solver(self, nlp: NLP, warm: bool):
         if warm not in self._built:
-            o = dict(self.backend._ipopt_options())
-            if not warm:
-                for k in ("warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push"):
-                    o.pop(k, None)
-                if "mu_init" not in self.backend.native_options:
-                    o.pop("mu_init", None)
+            o = self.backend.ipopt_options(nlp, warm)
             opts: dict[str, Any] = {"ipopt": o, "print_time": False, "error_on_fail": False,
                                     "show_eval_warnings": False}
             # always installed: it keeps the last iterate for interruptions and callback errors
@@ -386,7 +415,7 @@ class IpoptSession:
         interrupted = False
         err = ""
         try:
-            with _sigint_to_flag(cb):
+            with _sigint_to_flag(cb), blas_threads(self.backend.options["blas_threads"]):
                 if int(self.backend.options["print_level"]) > 0:
                     res = solver(**args)
                 else:

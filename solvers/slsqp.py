@@ -169,10 +169,10 @@ class Slsqp(Backend):
         native: Any = None
         message = ""
         interrupted = False
-        from .sqp.method import _single_threaded_blas
+        from .threads import blas_threads
 
         try:
-            with warnings.catch_warnings(), _single_threaded_blas():
+            with warnings.catch_warnings(), blas_threads(1):
                 warnings.simplefilter("ignore", RuntimeWarning)
                 res = minimize(f, x0, jac=df, bounds=bounds, constraints=cons, method="SLSQP",
                                callback=callback,

@@ -29,23 +29,7 @@ from typing import Any
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from ..base import Backend
-
-
-_BLAS = []        # threadpoolctl's controller, found once per process (its library scan: 5 ms)
-
-
-def _single_threaded_blas():
-    """One BLAS thread: the factorisations here are small, and threaded BLAS on a loaded
-    machine is 30x slower for them (measured: 0.09 s vs 0.003 s for n = 345)."""
-    import contextlib
-
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # optional dependency
-        return contextlib.nullcontext()
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
+from ..threads import blas_threads
 
 
 class Sqp(Backend):
@@ -133,7 +117,7 @@ class Sqp(Backend):
         t_start = time.perf_counter()
         ctx = Context(self, nlp, progress, t_start, _built)
         try:
-            with _single_threaded_blas():
+            with blas_threads(1):
                 status, native, message = _drive(ctx)
         except KeyboardInterrupt:
             status, native, message = "interrupted", "interrupted", "interrupted by the user"

@@ -1,0 +1,90 @@
+"""One BLAS thread while a backend solves.
+
+The factorisations and dense kernels of a solve here are small (MUMPS' frontal matrices, the
+dense blocks of a pseudospectral interval), and a multi-threaded BLAS spends more time waking
+and spinning its threads than it saves: measured on the quadrotor (LG 40 nodes, IPOPT, 2 cores)
+3.56 s wall / 7.05 s CPU with CasADi's bundled OpenBLAS at 2 threads against 3.18 s / 3.32 s
+at one; at LG 20 0.45 s / 0.77 s against 0.43 s / 0.55 s; orbit raising with 29,004 variables
+runs one thread either way (docs/benchmarks.md, "BLAS threads").
+
+Two BLAS libraries can be in the process:
+
+* numpy's and scipy's, limited through ``threadpoolctl`` (an optional dependency: without
+  it they are left alone);
+* CasADi's own OpenBLAS (``libcasadi-tp-openblas``, which IPOPT's and the sqp backend's MUMPS
+  call), which ``threadpoolctl`` does not find: it is set through its
+  ``openblas_set_num_threads`` and put back afterwards.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import glob
+import os
+from typing import Iterator
+
+_NUMPY: list = []      # threadpoolctl's controller, found once per process (its library scan: 5 ms)
+_CASADI: list = []     # CasADi's OpenBLAS (ctypes handle) or None, found once per process
+
+
+def casadi_openblas():
+    """CasADi's bundled OpenBLAS as a ctypes library with ``openblas_set_num_threads``, or
+    None (a CasADi built against another BLAS).
+
+    The copy IPOPT's MUMPS is linked to is the one loaded under its soname
+    (``libcasadi-tp-openblas.so.0``); the wheel has other, separate files of the same library
+    (not symbolic links), and loading one of those would start a second OpenBLAS."""
+    if not _CASADI:
+        lib = None
+        try:
+            import casadi
+
+            folder = os.path.dirname(casadi.__file__)
+            found = sorted(glob.glob(os.path.join(folder, "libcasadi-tp-openblas*")))
+            rank = {".so.0": 0, ".0.dylib": 0, ".dylib": 1, ".dll": 1}
+            found.sort(key=lambda p: min([r for k, r in rank.items() if p.endswith(k)] or [2]))
+            for path in found:
+                try:
+                    cand = ctypes.CDLL(path)
+                    cand.openblas_get_num_threads.restype = ctypes.c_int
+                    cand.openblas_set_num_threads.argtypes = [ctypes.c_int]
+                    lib = cand
+                    break
+                except (OSError, AttributeError):
+                    continue
+        except ImportError:  # pragma: no cover - casadi is a dependency
+            lib = None
+        _CASADI.append(lib)
+    return _CASADI[0]
+
+
+@contextlib.contextmanager
+def blas_threads(n: int | None = 1) -> Iterator[None]:
+    """Run the block with ``n`` BLAS threads in numpy's and CasADi's BLAS (None: as they are)."""
+    if n is None:
+        yield
+        return
+    n = int(n)
+    lib = casadi_openblas()
+    before = None
+    if lib is not None:
+        before = int(lib.openblas_get_num_threads())
+        if before != n:
+            lib.openblas_set_num_threads(n)
+    try:
+        with _numpy_limit(n):
+            yield
+    finally:
+        if lib is not None and before is not None and before != n:
+            lib.openblas_set_num_threads(before)
+
+
+def _numpy_limit(n: int):
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # optional dependency
+        return contextlib.nullcontext()
+    if not _NUMPY:
+        _NUMPY.append(ThreadpoolController())
+    return _NUMPY[0].limit(limits=n, user_api="blas")
