@@ -189,10 +189,10 @@ class Ipopt(Backend):
         (:mod:`solvers.threads`; default 1: more threads cost CPU time and no wall time on
         these small kernels; None leaves the libraries' own setting).
 
-    MUMPS' weighted-matching permutation and scaling (IPOPT's ``mumps_permuting_scaling``,
-    default 7) is switched off (0) from :data:`MUMPS_MATCHING_MAX_VARIABLES` variables on: its
-    cost in MUMPS' analysis grows quadratically with the mesh (docs/benchmarks.md); passing
-    ``mumps_permuting_scaling`` sets it for every size.
+    On large meshes MUMPS' weighted matching (IPOPT's ``mumps_permuting_scaling``, default 7)
+    can dominate the solve; ``mumps_permuting_scaling=0`` is then worth a try, but it is not
+    better everywhere (docs/benchmarks.md, "MUMPS' weighted matching at scale": orbit raising
+    2.6x faster without it, the quadrotor's refined meshes 2.5x slower).
 
     Any other option is passed to IPOPT as ``ipopt.<name>`` when it is one of IPOPT's own
     options (:func:`ipopt_options`, read from IPOPT; a string option's value must be one
@@ -271,12 +271,9 @@ class Ipopt(Backend):
         opts.update(self.native_options)
         return opts
 
-    def ipopt_options(self, nlp: NLP, warm: bool) -> dict[str, Any]:
-        """IPOPT's options for a solve of ``nlp`` (its size decides MUMPS' matching, see the
-        class docstring), cold or in IPOPT's warm-start mode."""
+    def session_options(self, warm: bool) -> dict[str, Any]:
+        """IPOPT's options of a cold solve or of one in IPOPT's warm-start mode."""
         o = dict(self._ipopt_options())
-        if nlp.n >= MUMPS_MATCHING_MAX_VARIABLES and "mumps_permuting_scaling" not in o:
-            o["mumps_permuting_scaling"] = 0
         if not warm:
             for k in ("warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push"):
                 o.pop(k, None)
@@ -298,13 +295,6 @@ class Ipopt(Backend):
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         return IpoptSession(self, nlp).solve(nlp, progress)
 
-
-#: the NLP size from which MUMPS' weighted matching (``mumps_permuting_scaling``) is off unless
-#: asked for: measured on orbit raising (LG 5 points per interval), IPOPT's whole solve with
-#: and without it: 5,804 variables 2.8 / 2.5 s, 29,004: 20.9 / 7.9 s (its analysis 10.0 / 0.4
-#: s), 58,004: 64.0 / 22.0 s; on the library (all below this size) the iterations change on
-#: two of 16 problems (free-flying robot 72 -> 49, quadrotor 51 -> 57), so small NLPs keep it
-MUMPS_MATCHING_MAX_VARIABLES = 5000
 
 #: the NLP size from which ``derivatives="auto"`` takes the structured derivatives: below it the
 #: structure's set-up costs more than its faster iterations save (measured, docs/benchmarks.md:
@@ -367,7 +357,7 @@ class IpoptSession:
 
     def _solver(self, nlp: NLP, warm: bool):
         if warm not in self._built:
-            o = self.backend.ipopt_options(nlp, warm)
+            o = self.backend.session_options(warm)
             opts: dict[str, Any] = {"ipopt": o, "print_time": False, "error_on_fail": False,
                                     "show_eval_warnings": False}
             # always installed: it keeps the last iterate for interruptions and callback errors

@@ -1,4 +1,4 @@
-"""BLAS threads during a solve (solvers/threads.py) and IPOPT's size rule for MUMPS' matching."""
+"""BLAS threads during a solve (solvers/threads.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import sys
 import pytest
 
 import ocp
-from solvers.ipopt import MUMPS_MATCHING_MAX_VARIABLES, Ipopt
+from solvers.ipopt import Ipopt
 from solvers.threads import blas_threads, casadi_openblas
 
 
@@ -54,18 +54,3 @@ def test_ipopt_solves_with_the_option_s_thread_count(setting, expect):
 def test_bad_blas_threads_is_refused(bad):
     with pytest.raises(ocp.MethodOptionError, match="blas_threads"):
         Ipopt(blas_threads=bad)
-
-
-class _Sized:
-    def __init__(self, n):
-        self.n = n
-
-
-def test_mumps_matching_is_off_only_for_large_nlps_unless_asked():
-    ip = Ipopt()
-    small = ip.ipopt_options(_Sized(MUMPS_MATCHING_MAX_VARIABLES - 1), warm=False)
-    large = ip.ipopt_options(_Sized(MUMPS_MATCHING_MAX_VARIABLES), warm=False)
-    assert "mumps_permuting_scaling" not in small          # IPOPT's default (7)
-    assert large["mumps_permuting_scaling"] == 0
-    asked = Ipopt(mumps_permuting_scaling=7).ipopt_options(_Sized(10 ** 6), warm=False)
-    assert asked["mumps_permuting_scaling"] == 7
