@@ -85,7 +85,7 @@ class Context:
         nlp = self.nlp
         ev = self.built.get("ev")
         if ev is None:
-            ev = self.built["ev"] = Evaluator(nlp, bool(o["expand"]))
+            ev = self.built["ev"] = Evaluator(nlp, bool(o["expand"]), self.backend.uses_structure(nlp))
         ev.set_row_scaling(None)
         self.ev = ev
         lam_g = np.zeros(m) if nlp.lam_g0 is None else np.asarray(nlp.lam_g0, float).copy()

@@ -1,12 +1,16 @@
 """NLP evaluations for the SQP method, through CasADi's buffer interface.
 
-Two CasADi functions are built once per solve:
+Two CasADi functions are built once per solve, by AD of the NLP's graph or, with the option
+``derivatives`` (``structure``), from the transcription's exact derivative functions:
 
 * ``fg(x) -> (f, g)`` for the trial points of the line search;
 * ``all(x, lam) -> (f, g, grad f, J nonzeros, triu(H) nonzeros)`` with
-  ``H = hess(f + lam^T g)``, from two functions built by ``Function.factory`` (as ``nlpsol``
-  builds IPOPT's derivative functions; measured: 0.04-0.1 s of set-up on the library problems,
-  1-3 ms per evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build).
+  ``H = hess(f + lam^T g)``, from two functions: by AD, built by ``Function.factory`` (as
+  ``nlpsol`` builds IPOPT's derivative functions; measured: 0.04-0.1 s of set-up on the library
+  problems, 1-3 ms per evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build); from
+  the structure, the calls of ``NLP.derivatives``' ``grad_f``, ``jac_g`` and
+  ``hess_lag_triu`` (the library table in docs/backends.md: 0.3-0.6x the AD evaluations' time
+  per iteration on the larger problems).
 
 Both are evaluated through ``Function.buffer()``: the inputs and outputs are numpy arrays
 bound once, an evaluation is one call and no CasADi matrix or scipy object is created.  The
@@ -54,6 +58,39 @@ def _pattern(sp: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
+def _by_ad(nlp: NLP, expand: bool):
+    """``(fgj, hess, fg)`` by CasADi's AD of the NLP's graph (``Function.factory``)."""
+    work = nlp
+    if expand:
+        try:
+            work = nlp.expanded()
+        except Exception:  # noqa: BLE001 - a graph that cannot be expanded stays MX
+            work = nlp
+    x = work.x
+    S = ca.MX if isinstance(x, ca.MX) else ca.SX
+    lam = S.sym("lam_g", nlp.m)
+    oracle = ca.Function("nlp", [x, lam], [work.f, work.g, work.f + ca.dot(lam, work.g)],
+                         ["x", "lam_g"], ["f", "g", "L"])
+    # two functions, as nlpsol builds IPOPT's: one with the Hessian evaluated 1.6x slower
+    # (quadrotor, 5053 variables: 16.7 ms against 10.5 ms for both)
+    first = oracle.factory("sqp_fgj", ["x", "lam_g"], ["f", "g", "grad:f:x", "jac:g:x"])
+    hess = oracle.factory("sqp_hess", ["x", "lam_g"], ["triu:hess:L:x:x"])
+    return first, hess, ca.Function("sqp_fg", [x], [work.f, work.g])
+
+
+def _structured(nlp: NLP):
+    """``(fgj, hess, fg)`` from the transcription's exact derivative functions
+    (:attr:`ocp.nlp.NLP.derivatives`, the ones IPOPT takes)."""
+    d = nlp.derivatives
+    x = ca.MX.sym("x", nlp.n)
+    lam = ca.MX.sym("lam_g", nlp.m)
+    f, grad = d["grad_f"](x)
+    g, jac = d["jac_g"](x)
+    first = ca.Function("sqp_fgj", [x, lam], [f, g, ca.densify(grad), jac])
+    hess = ca.Function("sqp_hess", [x, lam], [d["hess_lag_triu"](x, 1.0, lam)])
+    return first, hess, ca.Function("sqp_fg", [x], [d["f"](x), d["g"](x)])
+
+
 class Evaluator:
     """f, g and derivatives of the NLP (see the module docstring).
 
@@ -62,26 +99,19 @@ class Evaluator:
     nlp : NLP
     expand : bool
         Build the functions on the NLP expanded to SX (slower set-up, faster evaluation).
+    structure : bool
+        Take the transcription's exact derivative functions when the NLP has them (``expand``
+        is then not used).
     """
 
-    def __init__(self, nlp: NLP, expand: bool = False):
-        work = nlp
-        if expand:
-            try:
-                work = nlp.expanded()
-            except Exception:  # noqa: BLE001 - a graph that cannot be expanded stays MX
-                work = nlp
-        x = work.x
-        S = ca.MX if isinstance(x, ca.MX) else ca.SX
-        lam = S.sym("lam_g", nlp.m)
-        oracle = ca.Function("nlp", [x, lam], [work.f, work.g, work.f + ca.dot(lam, work.g)],
-                             ["x", "lam_g"], ["f", "g", "L"])
-        # two functions, as nlpsol builds IPOPT's: one with the Hessian evaluated 1.6x slower
-        # (quadrotor, 5053 variables: 16.7 ms against 10.5 ms for both)
-        first = oracle.factory("sqp_fgj", ["x", "lam_g"], ["f", "g", "grad:f:x", "jac:g:x"])
-        hess = oracle.factory("sqp_hess", ["x", "lam_g"], ["triu:hess:L:x:x"])
+    def __init__(self, nlp: NLP, expand: bool = False, structure: bool = False):
+        self.structured = bool(structure and nlp.derivatives)
+        if self.structured:
+            first, hess, fg = _structured(nlp)
+        else:
+            first, hess, fg = _by_ad(nlp, expand)
         self.n, self.m = nlp.n, nlp.m
-        self._fg = _Buffered(ca.Function("sqp_fg", [x], [work.f, work.g]))
+        self._fg = _Buffered(fg)
         self._fgj = _Buffered(first)
         self._hess = _Buffered(hess)
         self.j_rows, self.j_cols = _pattern(first.sparsity_out(3))

@@ -75,7 +75,12 @@ class Sqp(Backend):
         max|entry| above this is scaled down to it (default 1000; 0 = off).
     expand : bool
         Build the derivative functions on the SX-expanded NLP (slower set-up, faster
-        evaluation; default False).
+        evaluation; default False; with the structure, not used).
+    derivatives : {"auto", "structure", "ad"}
+        Where the gradient, Jacobian and Hessian come from, as for IPOPT: the transcription's
+        exact structured derivatives (:attr:`ocp.NLP.derivatives`) or CasADi's AD of the
+        NLP's graph; ``"auto"`` (default): the structure from
+        :data:`solvers.ipopt.STRUCTURE_MIN_VARIABLES` variables on.
     nan_limit : int
         Stop with ``numerical_error`` after this many consecutive iterations whose line search
         met NaN/inf (default 8).
@@ -90,11 +95,12 @@ class Sqp(Backend):
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "max_wall_time": None,
                        "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "adaptive", "warm_mu_strategy": "monotone", "globalization": "filter",
                        "soc": True, "qp_rounds": 10, "qp_max_iter": 400, "lm_init": 1e-2, "lm_decrease": 0.1,
-                       "scale_max_gradient": 1000.0, "expand": False, "nan_limit": 8, "print_level": 0}
+                       "scale_max_gradient": 1000.0, "expand": False, "derivatives": "auto", "nan_limit": 8, "print_level": 0}
 
     #: options with a fixed set of values
     option_choices = {"globalization": ("filter", "merit"), "bounds": ("auto", "active-set", "barrier"),
-                      "mu_strategy": ("adaptive", "monotone"), "warm_mu_strategy": ("adaptive", "monotone")}
+                      "mu_strategy": ("adaptive", "monotone"), "warm_mu_strategy": ("adaptive", "monotone"),
+                      "derivatives": ("auto", "structure", "ad")}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -105,6 +111,15 @@ class Sqp(Backend):
                 raise MethodOptionError(
                     f"solver 'sqp': option {key}={self.options[key]!r} is not one of "
                     f"{', '.join(repr(a) for a in allowed)}")
+
+    def uses_structure(self, nlp: NLP) -> bool:
+        """Whether the evaluations take the NLP's structured derivatives (option ``derivatives``)."""
+        from ..ipopt import STRUCTURE_MIN_VARIABLES
+
+        mode = self.options["derivatives"]
+        if mode == "ad" or nlp.derivative_functions is None:
+            return False
+        return mode == "structure" or nlp.n >= STRUCTURE_MIN_VARIABLES
 
     def prepare(self, nlp: NLP) -> "SqpSession":
         """The evaluator, the KKT pattern with MUMPS' analysis and OSQP built once for NLPs of
