@@ -9,8 +9,9 @@ Two CasADi functions are built once per solve, by AD of the NLP's graph or, with
   ``nlpsol`` builds IPOPT's derivative functions; measured: 0.04-0.1 s of set-up on the library
   problems, 1-3 ms per evaluation, where an expanded SX Hessian costs 0.35-0.5 s to build); from
   the structure, the calls of ``NLP.derivatives``' ``grad_f``, ``jac_g`` and
-  ``hess_lag_triu`` (the library table in docs/backends.md: 0.3-0.6x the AD evaluations' time
-  per iteration on the larger problems).
+  ``hess_lag_triu`` (the library table in docs/backends.md, two consecutive runs: sqp's time
+  over IPOPT's, geometric mean 1.16 with the structure and 1.35 with AD, at the same
+  iterations).
 
 Both are evaluated through ``Function.buffer()``: the inputs and outputs are numpy arrays
 bound once, an evaluation is one call and no CasADi matrix or scipy object is created.  The
