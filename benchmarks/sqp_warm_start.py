@@ -13,9 +13,12 @@ multipliers ``guess["multipliers"] = sol._multiplier_data``; IPOPT with ``warm_s
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/sqp_warm_start.py [--solver-options "bounds='barrier'"]
+    PYTHONPATH=. python benchmarks/sqp_warm_start.py [--repeat 3] [--solver-options "bounds='barrier'"]
 
-Numbers are measured in one process (ratios within one run); nothing is edited by hand.
+Numbers are measured in one process (ratios within one run); each case's time is the minimum
+over ``--repeat`` runs of it (IPOPT's and sqp's runs alternating), as in the library table: on
+the shared machine single runs of the same code gave time ratios 0.80-1.51 on one row.
+Nothing is edited by hand.
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ def target_change(solver, options, factor: float = 1.1):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver-options", default="", help="extra sqp options, e.g. \"bounds='barrier'\"")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each case per solver (the minimum counts)")
     a = ap.parse_args(argv)
     sqp_opts = eval(f"dict({a.solver_options})")            # noqa: S307 - a command-line convenience
     warnings.simplefilter("ignore")
@@ -99,9 +103,15 @@ def main(argv=None) -> None:
     print("| case | IPOPT (warm_start) status | IPOPT iterations | IPOPT wall [s] | sqp status | "
           "sqp iterations | sqp wall [s] | time ratio |")
     print("|---|---|---|---|---|---|---|---|")
+    def best(runs):
+        return min(runs, key=lambda r: r[2])
+
     for label, run in cases:
-        ri = run("ipopt", {})
-        rs = run("sqp", sqp_opts)
+        ris, rss = [], []
+        for _ in range(max(1, a.repeat)):
+            ris.append(run("ipopt", {}))
+            rss.append(run("sqp", sqp_opts))
+        ri, rs = best(ris), best(rss)
         print(f"| {label} | {ri[0]} | {ri[1]} | {ri[2]:.3f} | {rs[0]} | {rs[1]} | {rs[2]:.3f} | "
               f"{rs[2] / ri[2]:.2f} |", flush=True)
 
