@@ -13,7 +13,7 @@ warm started from the previous mesh's solution and once cold (every NLP from
 the problem's default guess), and prints the ratio of total NLP iterations.
 
     PYTHONPATH=$PWD python benchmarks/mesh_scaling.py [--sizes 100,200,500,1000,2000]
-        [--degree 5] [--pivot-order 6] [--pivtol 1e-8] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
+        [--degree 5] [--pivot-order 6] [--pivtol 1e-8] [--permuting-scaling 0] [--mesh-tol 1e-6] [--max-mesh-iter 3] [--skip-scaling] [--skip-warm]
         [--scheme ph|switch]
 
 Wall times on a shared machine include waiting for a core; the CPU times
@@ -45,7 +45,7 @@ SCALING_PROBLEMS = {
 
 
 def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None,
-          problem: str = "quadrotor") -> dict:
+          problem: str = "quadrotor", permuting: int | None = None) -> dict:
     import resource
     import tracemalloc
 
@@ -76,6 +76,8 @@ def child(nodes: int, degree: int, pivot_order: int, pivtol: float | None = None
     jnnz, hnnz = fn.jac_sparsity.nnz(), fn.hess_sparsity.nnz()
     c = time.process_time()
     extra = {} if pivtol is None else {"mumps_pivtol": pivtol}
+    if permuting is not None:
+        extra["mumps_permuting_scaling"] = permuting
     res = Ipopt(mumps_pivot_order=pivot_order, **extra).solve(tp.nlp)
     solve_cpu = time.process_time() - c
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -96,7 +98,7 @@ def fit(x, y) -> float:
     return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
-def scaling(sizes, degree, pivot_order, pivtol=None, problem="quadrotor"):
+def scaling(sizes, degree, pivot_order, pivtol=None, problem="quadrotor", permuting=None):
     rows = []
     for n in sizes:
         # one thread: CPU time of spinning BLAS/OpenMP threads on a shared machine is not work
@@ -104,7 +106,8 @@ def scaling(sizes, degree, pivot_order, pivtol=None, problem="quadrotor"):
                    MKL_NUM_THREADS="1")
         out = subprocess.run([sys.executable, __file__, "--child", str(n), "--degree", str(degree),
                               "--pivot-order", str(pivot_order), "--problem", problem]
-                             + ([] if pivtol is None else ["--pivtol", repr(pivtol)]),
+                             + ([] if pivtol is None else ["--pivtol", repr(pivtol)])
+                             + ([] if permuting is None else ["--permuting-scaling", str(permuting)]),
                              capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
@@ -171,6 +174,8 @@ def main(argv=None):
     ap.add_argument("--sizes", default="100,200,500,1000,2000")
     ap.add_argument("--pivtol", type=float, default=None,
                     help="IPOPT mumps_pivtol (default: IPOPT's 1e-6); 1e-8 removes most of the superlinear cost")
+    ap.add_argument("--permuting-scaling", type=int, default=None,
+                    help="IPOPT's mumps_permuting_scaling (default: IPOPT's, 7; 0 = no weighted matching)")
     ap.add_argument("--pivot-order", type=int, default=6,
                     help="IPOPT mumps_pivot_order (6 = QAMD, the refinement loop's default; 7 = IPOPT's auto)")
     ap.add_argument("--mesh-tol", type=float, default=1e-6, help="quadrotor mesh tolerance")
@@ -180,12 +185,14 @@ def main(argv=None):
     ap.add_argument("--scheme", default="ph", choices=["ph", "switch"], help="refinement scheme of the warm/cold runs")
     a = ap.parse_args(argv)
     if a.child is not None:
-        print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol, a.problem)))
+        print(json.dumps(child(a.child, a.degree, a.pivot_order, a.pivtol, a.problem, a.permuting_scaling)))
         return
     if not a.skip_scaling:
         print(f"{SCALING_PROBLEMS[a.problem][2]}, LG {a.degree} points per interval, IPOPT mumps_pivot_order "
-              f"{a.pivot_order}, mumps_pivtol {a.pivtol or 'default'} (one subprocess per size)")
-        rows = scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol, a.problem)
+              f"{a.pivot_order}, mumps_pivtol {a.pivtol or 'default'}, mumps_permuting_scaling "
+              f"{'default' if a.permuting_scaling is None else a.permuting_scaling} (one subprocess per size)")
+        rows = scaling([int(s) for s in a.sizes.split(",")], a.degree, a.pivot_order, a.pivtol, a.problem,
+                       a.permuting_scaling)
         if a.json:
             with open(a.json, "w") as fh:
                 json.dump(rows, fh, indent=1)
