@@ -15,6 +15,23 @@ from ocp.errors import unknown_option
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 
+#: the NLP size from which a backend's ``derivatives="auto"`` takes the structured derivatives
+#: (:attr:`ocp.NLP.derivatives`): below it the structure's set-up costs more than its faster
+#: iterations save (measured with IPOPT, docs/benchmarks.md: build + nlpsol set-up 18 -> 21 ms on
+#: the double integrator (37 variables) and 21 -> 25 ms on Bryson-Denham (80), for 1-2 ms less
+#: in all its iterations; MISER3's two phases 49 -> 111 ms CPU)
+STRUCTURE_MIN_VARIABLES = 100
+
+
+def uses_structure(mode: str, nlp: NLP) -> bool:
+    """Whether a backend's option ``derivatives = mode`` (``"auto"``, ``"structure"``, ``"ad"``)
+    takes ``nlp``'s structured derivatives: never without them or with ``"ad"``; ``"auto"``
+    from :data:`STRUCTURE_MIN_VARIABLES` variables on."""
+    if mode == "ad" or nlp.derivative_functions is None:
+        return False
+    return mode == "structure" or nlp.n >= STRUCTURE_MIN_VARIABLES
+
+
 def python_scalar(value: Any) -> Any:
     """A numpy scalar (``np.int64(5)``, ``np.float64(1e-8)``, ``np.bool_``) as the Python
     number it is; anything else unchanged (native solvers take Python numbers)."""

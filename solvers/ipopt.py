@@ -17,7 +17,7 @@ import numpy as np
 
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
-from .base import Backend
+from .base import STRUCTURE_MIN_VARIABLES, Backend, uses_structure  # noqa: F401 - the constant is documented here too
 from .threads import blas_threads
 
 #: IPOPT's ``return_status`` strings (as CasADi reports them) -> normalised status.
@@ -283,10 +283,7 @@ class Ipopt(Backend):
 
     def uses_structure(self, nlp: NLP) -> bool:
         """Whether IPOPT gets the NLP's structured derivatives (option ``derivatives``)."""
-        mode = self.options["derivatives"]
-        if mode == "ad" or nlp.derivative_functions is None:
-            return False
-        return mode == "structure" or nlp.n >= STRUCTURE_MIN_VARIABLES
+        return uses_structure(self.options["derivatives"], nlp)
 
     def prepare(self, nlp: NLP) -> "IpoptSession":
         """IPOPT built once for NLPs of ``nlp``'s structure (see :class:`IpoptSession`)."""
@@ -294,13 +291,6 @@ class Ipopt(Backend):
 
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         return IpoptSession(self, nlp).solve(nlp, progress)
-
-
-#: the NLP size from which ``derivatives="auto"`` takes the structured derivatives: below it the
-#: structure's set-up costs more than its faster iterations save (measured, docs/benchmarks.md:
-#: build + nlpsol set-up 18 -> 21 ms on the double integrator (37 variables) and 21 -> 25 ms on
-#: Bryson-Denham (80), for 1-2 ms less in all its iterations; MISER3's two phases 49 -> 111 ms CPU)
-STRUCTURE_MIN_VARIABLES = 100
 
 
 def exact_derivatives(nlp: NLP) -> dict[str, ca.Function]:

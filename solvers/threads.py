@@ -2,10 +2,10 @@
 
 The factorisations and dense kernels of a solve here are small (MUMPS' frontal matrices, the
 dense blocks of a pseudospectral interval), and a multi-threaded BLAS spends more time waking
-and spinning its threads than it saves: measured on the quadrotor (LG 40 nodes, IPOPT, 2 cores)
-3.56 s wall / 7.05 s CPU with CasADi's bundled OpenBLAS at 2 threads against 3.18 s / 3.32 s
-at one; at LG 20 0.45 s / 0.77 s against 0.43 s / 0.55 s; orbit raising with 29,004 variables
-runs one thread either way (docs/benchmarks.md, "BLAS threads").
+and spinning its threads than it saves (docs/benchmarks.md, "BLAS threads",
+``benchmarks/blas_threads.py``: the quadrotor on one LG interval of 40 nodes, IPOPT on 2
+cores, 3.68 s wall / 7.33 s CPU with CasADi's OpenBLAS at 2 threads against 3.45 / 3.59 s at
+one).
 
 Two BLAS libraries can be in the process:
 
@@ -42,8 +42,7 @@ def casadi_openblas():
 
             folder = os.path.dirname(casadi.__file__)
             found = sorted(glob.glob(os.path.join(folder, "libcasadi-tp-openblas*")))
-            rank = {".so.0": 0, ".0.dylib": 0, ".dylib": 1, ".dll": 1}
-            found.sort(key=lambda p: min([r for k, r in rank.items() if p.endswith(k)] or [2]))
+            found.sort(key=lambda p: not p.endswith(".so.0"))      # the soname's copy first
             for path in found:
                 try:
                     cand = ctypes.CDLL(path)

@@ -28,7 +28,7 @@ from typing import Any
 
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
-from ..base import Backend
+from ..base import Backend, uses_structure
 from ..threads import blas_threads
 
 
@@ -80,7 +80,7 @@ class Sqp(Backend):
         Where the gradient, Jacobian and Hessian come from, as for IPOPT: the transcription's
         exact structured derivatives (:attr:`ocp.NLP.derivatives`) or CasADi's AD of the
         NLP's graph; ``"auto"`` (default): the structure from
-        :data:`solvers.ipopt.STRUCTURE_MIN_VARIABLES` variables on.
+        :data:`solvers.base.STRUCTURE_MIN_VARIABLES` variables on.
     nan_limit : int
         Stop with ``numerical_error`` after this many consecutive iterations whose line search
         met NaN/inf (default 8).
@@ -114,12 +114,7 @@ class Sqp(Backend):
 
     def uses_structure(self, nlp: NLP) -> bool:
         """Whether the evaluations take the NLP's structured derivatives (option ``derivatives``)."""
-        from ..ipopt import STRUCTURE_MIN_VARIABLES
-
-        mode = self.options["derivatives"]
-        if mode == "ad" or nlp.derivative_functions is None:
-            return False
-        return mode == "structure" or nlp.n >= STRUCTURE_MIN_VARIABLES
+        return uses_structure(self.options["derivatives"], nlp)
 
     def prepare(self, nlp: NLP) -> "SqpSession":
         """The evaluator, the KKT pattern with MUMPS' analysis and OSQP built once for NLPs of
