@@ -9,11 +9,19 @@ multipliers ``guess["multipliers"] = sol._multiplier_data``; IPOPT with ``warm_s
   solve chose it: every mesh after the first re-solved from IPOPT's solution on the mesh
   before, by each solver (the same meshes and guesses for both); compared: the summed wall time
   (``ocp.solve``, transcription included) and NLP iterations of these re-solves;
-* the quadrotor (LG 20) with its target moved by 10 %, from the solution for the old target.
+* the quadrotor (LG 20) with its target moved by 10 %, from the solution for the old target;
+* with ``--library``, also the mesh-refinement sequences of eight library problems (LG from the
+  refinement's default initial mesh, 10 intervals x 4 nodes; tolerance 1e-7, at most 4 meshes),
+  the same way.
+
+Each row has both solvers' status, iterations, wall time and the objective of the last
+re-solve (a different local optimum shows there), and the time ratio; the last line is the
+geometric mean of the ratios and the iterations summed over the rows.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/sqp_warm_start.py [--repeat 3] [--solver-options "bounds='barrier'"]
+    PYTHONPATH=. python benchmarks/sqp_warm_start.py [--repeat 3] [--library]
+        [--solver-options "warm_mu_strategy='adaptive'"]
 
 Numbers are measured in one process (ratios within one run); each case's time is the minimum
 over ``--repeat`` runs of it (IPOPT's and sqp's runs alternating), as in the library table: on
@@ -34,9 +42,10 @@ from ocp.mesh_refinement import guess_from_solution
 
 
 def mesh_sequence(problem, solver, options, transcription="lg", **kw):
-    """``(status, iterations, wall time [s])`` summed over the warm-started re-solves of IPOPT's
-    mesh-refinement sequence: every mesh after the first, from IPOPT's solution on the mesh
-    before (the same meshes and guesses for both solvers)."""
+    """``(status, iterations, wall time [s], objective)`` of the warm-started re-solves of
+    IPOPT's mesh-refinement sequence (iterations and time summed, the last re-solve's
+    objective): every mesh after the first, from IPOPT's solution on the mesh before (the same
+    meshes and guesses for both solvers)."""
     from ocp.mesh_refinement import MeshOptions, _scheme_points
     from ocp.solve import resolve_transcription
 
@@ -45,7 +54,7 @@ def mesh_sequence(problem, solver, options, transcription="lg", **kw):
     gap = MeshOptions().min_switch_gap
     tcls = type(resolve_transcription(transcription))
     prev = None
-    total_it, total_t, status = 0, 0.0, "optimal"
+    total_it, total_t, status, objective = 0, 0.0, "optimal", float("nan")
     for k, h in enumerate(hist):
         t_opts = {}
         if h["free_boundaries"] or h["fixed_controls"]:
@@ -60,14 +69,15 @@ def mesh_sequence(problem, solver, options, transcription="lg", **kw):
             s = ocp.solve(problem, transcription=transcription, solver=solver, guess=guess, verify=False, **mesh, **o)
             total_t += time.perf_counter() - t0
             total_it += s.stats["iterations"]
+            objective = s.objective
             if s.status != "optimal":
                 status = s.status
         prev = ocp.solve(problem, transcription=transcription, solver="ipopt", verify=False, **mesh)
-    return status, total_it, total_t
+    return status, total_it, total_t, objective
 
 
 def target_change(solver, options, factor: float = 1.1):
-    """``(status, iterations, wall time [s])`` of the quadrotor re-solved for a target
+    """``(status, iterations, wall time [s], objective)`` of the quadrotor re-solved for a target
     moved by ``factor`` from IPOPT's solution for the old target (LG 20)."""
     from problems.quadrotor import CONDITION_I, Quadrotor
 
@@ -80,13 +90,19 @@ def target_change(solver, options, factor: float = 1.1):
     if solver == "ipopt":
         options = dict(options, warm_start=True)
     s = ocp.solve(new, transcription="lg", nodes=20, solver=solver, guess=guess, verify=False, **options)
-    return s.status, s.stats["iterations"], time.perf_counter() - t0
+    return s.status, s.stats["iterations"], time.perf_counter() - t0, s.objective
+
+
+#: library problems whose mesh-refinement sequences ``--library`` adds
+LIBRARY = ("orbit-raising", "hypersensitive", "goddard", "cart-pole", "robot-arm", "brachistochrone",
+           "moon-lander", "hang-glider")
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver-options", default="", help="extra sqp options, e.g. \"bounds='barrier'\"")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each case per solver (the minimum counts)")
+    ap.add_argument("--library", action="store_true", help="add the library problems' mesh-refinement sequences")
     a = ap.parse_args(argv)
     sqp_opts = eval(f"dict({a.solver_options})")            # noqa: S307 - a command-line convenience
     warnings.simplefilter("ignore")
@@ -100,21 +116,32 @@ def main(argv=None) -> None:
             "quadrotor", s, o, nodes=20, mesh_tolerance=1e-6, max_mesh_iterations=3)),
         ("quadrotor target +10 %", target_change),
     ]
-    print("| case | IPOPT (warm_start) status | IPOPT iterations | IPOPT wall [s] | sqp status | "
-          "sqp iterations | sqp wall [s] | time ratio |")
-    print("|---|---|---|---|---|---|---|---|")
+    if a.library:
+        for name in LIBRARY:
+            cases.append((f"{name} mesh refinement", lambda s, o, name=name: mesh_sequence(
+                name, s, o, mesh_tolerance=1e-7, max_mesh_iterations=4)))
+    print("| case | IPOPT (warm_start) status | IPOPT iterations | IPOPT wall [s] | IPOPT objective | "
+          "sqp status | sqp iterations | sqp wall [s] | sqp objective | time ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+
     def best(runs):
         return min(runs, key=lambda r: r[2])
 
+    ratios, its = [], [0, 0]
     for label, run in cases:
         ris, rss = [], []
         for _ in range(max(1, a.repeat)):
             ris.append(run("ipopt", {}))
             rss.append(run("sqp", sqp_opts))
         ri, rs = best(ris), best(rss)
-        print(f"| {label} | {ri[0]} | {ri[1]} | {ri[2]:.3f} | {rs[0]} | {rs[1]} | {rs[2]:.3f} | "
-              f"{rs[2] / ri[2]:.2f} |", flush=True)
-
+        ratios.append(rs[2] / ri[2])
+        its[0] += ri[1]
+        its[1] += rs[1]
+        print(f"| {label} | {ri[0]} | {ri[1]} | {ri[2]:.3f} | {ri[3]:.9g} | {rs[0]} | {rs[1]} | {rs[2]:.3f} | "
+              f"{rs[3]:.9g} | {ratios[-1]:.2f} |", flush=True)
+    gm = float(np.exp(np.mean(np.log(ratios))))
+    print(f"\nTime ratio sqp / IPOPT: geometric mean {gm:.2f}, largest {max(ratios):.2f}; "
+          f"iterations summed: IPOPT {its[0]}, sqp {its[1]}.")
 
 if __name__ == "__main__":
     main()
