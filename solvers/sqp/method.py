@@ -54,8 +54,11 @@ class Sqp(Backend):
     mu_strategy : {"adaptive", "monotone"}
         Barrier parameter update (:class:`solvers.sqp.interior.MuRule`; default "adaptive").
     warm_mu_strategy : {"adaptive", "monotone"}
-        The same for a warm start (default "monotone": measured, the adaptive rule from a warm
-        start at mu = 1e-6 ran 500 iterations on the quadrotor's third mesh, docs/backends.md).
+        The same for a warm start (default "adaptive", as IPOPT's warm start; measured with
+        ``benchmarks/sqp_warm_start.py --library``, docs/backends.md: over 11 warm-started
+        re-solve cases 287 iterations against IPOPT's 289, time ratio 1.02 geometric mean,
+        against 352 and 1.11 with "monotone"; "monotone" is better only on the quadrotor's
+        mesh-refinement sequence, 109 against 151 iterations).
     warm_mu, warm_push : float
         Initial barrier parameter (1e-6) and bound push (1e-9) of a warm start, IPOPT's.
     globalization : {"filter", "merit"}
@@ -93,7 +96,7 @@ class Sqp(Backend):
     handles_bounds = True
     returns_multipliers = True
     option_defaults = {"tol": 1e-8, "acceptable_tol": 1e-6, "max_iter": 500, "max_wall_time": None,
-                       "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "adaptive", "warm_mu_strategy": "monotone", "globalization": "filter",
+                       "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "adaptive", "warm_mu_strategy": "adaptive", "globalization": "filter",
                        "soc": True, "qp_rounds": 10, "qp_max_iter": 400, "lm_init": 1e-2, "lm_decrease": 0.1,
                        "scale_max_gradient": 1000.0, "expand": False, "derivatives": "auto", "nan_limit": 8, "print_level": 0}
 
