@@ -143,5 +143,6 @@ def main(argv=None) -> None:
     print(f"\nTime ratio sqp / IPOPT: geometric mean {gm:.2f}, largest {max(ratios):.2f}; "
           f"iterations summed: IPOPT {its[0]}, sqp {its[1]}.")
 
+
 if __name__ == "__main__":
     main()

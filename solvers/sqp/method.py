@@ -57,8 +57,9 @@ class Sqp(Backend):
         The same for a warm start (default "adaptive", as IPOPT's warm start; measured with
         ``benchmarks/sqp_warm_start.py --library``, docs/backends.md: over 11 warm-started
         re-solve cases 287 iterations against IPOPT's 289, time ratio 1.02 geometric mean,
-        against 352 and 1.11 with "monotone"; "monotone" is better only on the quadrotor's
-        mesh-refinement sequence, 109 against 151 iterations).
+        against 352 and 1.11 with "monotone"; "monotone" is better on the quadrotor's
+        mesh-refinement sequence, 109 against 151 iterations, and its prepared replans, 340
+        against 413).
     warm_mu, warm_push : float
         Initial barrier parameter (1e-6) and bound push (1e-9) of a warm start, IPOPT's.
     globalization : {"filter", "merit"}
