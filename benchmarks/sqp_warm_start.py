@@ -41,21 +41,19 @@ import ocp
 from ocp.mesh_refinement import guess_from_solution
 
 
-def mesh_sequence(problem, solver, options, transcription="lg", **kw):
-    """``(status, iterations, wall time [s], objective)`` of the warm-started re-solves of
-    IPOPT's mesh-refinement sequence (iterations and time summed, the last re-solve's
-    objective): every mesh after the first, from IPOPT's solution on the mesh before (the same
-    meshes and guesses for both solvers)."""
+def mesh_cases(problem, transcription="lg", **kw) -> list[tuple[dict, dict]]:
+    """The re-solves of IPOPT's mesh-refinement sequence of ``problem`` (``kw``: the refinement's
+    settings): ``(mesh settings, guess)`` for every mesh after the first, the guess from IPOPT's
+    solution on the mesh before with its multipliers.  Computed once per case and handed to both
+    solvers and every repeat (:func:`resolve_cases`)."""
     from ocp.mesh_refinement import MeshOptions, _scheme_points
     from ocp.solve import resolve_transcription
 
     ref = ocp.solve(problem, transcription=transcription, solver="ipopt", verify=False, **kw)
-    hist = ref.mesh_history
     gap = MeshOptions().min_switch_gap
     tcls = type(resolve_transcription(transcription))
-    prev = None
-    total_it, total_t, status, objective = 0, 0.0, "optimal", float("nan")
-    for k, h in enumerate(hist):
+    prev, cases = None, []
+    for h in ref.mesh_history:
         t_opts = {}
         if h["free_boundaries"] or h["fixed_controls"]:
             t_opts = {"free_boundaries": h["free_boundaries"], "fixed_controls": h["fixed_controls"],
@@ -64,27 +62,52 @@ def mesh_sequence(problem, solver, options, transcription="lg", **kw):
         if prev is not None:
             guess = guess_from_solution(prev, _scheme_points(tcls, {}, h["degrees"], np.asarray(h["boundaries"])))
             guess["multipliers"] = prev._multiplier_data
-            o = dict(options, warm_start=True) if solver == "ipopt" else options
-            t0 = time.perf_counter()
-            s = ocp.solve(problem, transcription=transcription, solver=solver, guess=guess, verify=False, **mesh, **o)
-            total_t += time.perf_counter() - t0
-            total_it += s.stats["iterations"]
-            objective = s.objective
-            if s.status != "optimal":
-                status = s.status
+            cases.append((mesh, guess))
         prev = ocp.solve(problem, transcription=transcription, solver="ipopt", verify=False, **mesh)
+    return cases
+
+
+def resolve_cases(problem, cases, solver, options, transcription="lg"):
+    """``(status, iterations, wall time [s], objective)`` of ``solver``'s warm-started re-solves
+    of ``cases`` (:func:`mesh_cases`): iterations and time summed, the last re-solve's objective,
+    and the last status that is not optimal, if any."""
+    total_it, total_t, status, objective = 0, 0.0, "optimal", float("nan")
+    o = dict(options, warm_start=True) if solver == "ipopt" else options
+    for mesh, guess in cases:
+        t0 = time.perf_counter()
+        s = ocp.solve(problem, transcription=transcription, solver=solver, guess=guess, verify=False, **mesh, **o)
+        total_t += time.perf_counter() - t0
+        total_it += s.stats["iterations"]
+        objective = s.objective
+        if s.status != "optimal":
+            status = s.status
     return status, total_it, total_t, objective
 
 
-def target_change(solver, options, factor: float = 1.1):
-    """``(status, iterations, wall time [s], objective)`` of the quadrotor re-solved for a target
-    moved by ``factor`` from IPOPT's solution for the old target (LG 20)."""
-    from problems.quadrotor import CONDITION_I, Quadrotor
+def mesh_sequence(problem, solver, options, transcription="lg", **kw):
+    """:func:`resolve_cases` of :func:`mesh_cases`: the same meshes and guesses for both solvers."""
+    return resolve_cases(problem, mesh_cases(problem, transcription, **kw), solver, options, transcription)
+
+
+def target_guess():
+    """The guess of :func:`target_change`: IPOPT's solution for the old target (LG 20) with its
+    multipliers."""
+    from problems.quadrotor import Quadrotor
 
     old = ocp.solve(Quadrotor(), transcription="lg", nodes=20, solver="ipopt", verify=False)
     t = np.asarray(old.t)
     guess = guess_from_solution(old, -1.0 + 2.0 * (t - old.t0) / (old.tf - old.t0))
     guess["multipliers"] = old._multiplier_data
+    return guess
+
+
+def target_change(solver, options, factor: float = 1.1, guess=None):
+    """``(status, iterations, wall time [s], objective)`` of the quadrotor re-solved for a target
+    moved by ``factor`` from IPOPT's solution for the old target (``guess``: :func:`target_guess`,
+    computed here when not given)."""
+    from problems.quadrotor import CONDITION_I, Quadrotor
+
+    guess = target_guess() if guess is None else guess
     new = Quadrotor(target=tuple(factor * np.asarray(CONDITION_I)))
     t0 = time.perf_counter()
     if solver == "ipopt":
@@ -96,6 +119,25 @@ def target_change(solver, options, factor: float = 1.1):
 #: library problems whose mesh-refinement sequences ``--library`` adds
 LIBRARY = ("orbit-raising", "hypersensitive", "goddard", "cart-pole", "robot-arm", "brachistochrone",
            "moon-lander", "hang-glider")
+
+
+def _cached_row(prepare, run_with):
+    """A row's ``run(solver, options)``: ``run_with(prepare(), solver, options)``, with
+    ``prepare()`` (the IPOPT solutions the guesses come from) computed at the row's first run and
+    reused by both solvers and every repeat."""
+    cache: list = []
+
+    def run(solver, options):
+        if not cache:
+            cache.append(prepare())
+        return run_with(cache[0], solver, options)
+    return run
+
+
+def _mesh_row(problem, **kw):
+    """:func:`_cached_row` of the re-solves of :func:`mesh_cases`."""
+    return _cached_row(lambda: mesh_cases(problem, **kw),
+                       lambda cases, solver, options: resolve_cases(problem, cases, solver, options))
 
 
 def main(argv=None) -> None:
@@ -110,16 +152,14 @@ def main(argv=None) -> None:
     for solver in ("ipopt", "sqp"):
         ocp.solve("double-integrator", solver=solver, verify=False)
     cases = [
-        ("double-integrator mesh refinement", lambda s, o: mesh_sequence(
-            "double-integrator", s, o, nodes=4, intervals=1, mesh_tolerance=1e-8)),
-        ("quadrotor mesh refinement (3 meshes)", lambda s, o: mesh_sequence(
-            "quadrotor", s, o, nodes=20, mesh_tolerance=1e-6, max_mesh_iterations=3)),
-        ("quadrotor target +10 %", target_change),
+        ("double-integrator mesh refinement", _mesh_row("double-integrator", nodes=4, intervals=1, mesh_tolerance=1e-8)),
+        ("quadrotor mesh refinement (3 meshes)", _mesh_row("quadrotor", nodes=20, mesh_tolerance=1e-6,
+                                                           max_mesh_iterations=3)),
+        ("quadrotor target +10 %", _cached_row(target_guess, lambda g, s, o: target_change(s, o, guess=g))),
     ]
     if a.library:
         for name in LIBRARY:
-            cases.append((f"{name} mesh refinement", lambda s, o, name=name: mesh_sequence(
-                name, s, o, mesh_tolerance=1e-7, max_mesh_iterations=4)))
+            cases.append((f"{name} mesh refinement", _mesh_row(name, mesh_tolerance=1e-7, max_mesh_iterations=4)))
     print("| case | IPOPT (warm_start) status | IPOPT iterations | IPOPT wall [s] | IPOPT objective | "
           "sqp status | sqp iterations | sqp wall [s] | sqp objective | time ratio |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -12,7 +12,7 @@ import warnings
 
 import pytest
 
-from benchmarks.sqp_warm_start import mesh_sequence
+from benchmarks.sqp_warm_start import mesh_cases, resolve_cases
 from solvers.sqp.method import Sqp
 
 
@@ -24,7 +24,8 @@ def test_warm_default_is_the_adaptive_rule():
 def runs():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return {key: mesh_sequence("orbit-raising", solver, opts, mesh_tolerance=1e-7, max_mesh_iterations=4)
+        cases = mesh_cases("orbit-raising", mesh_tolerance=1e-7, max_mesh_iterations=4)
+        return {key: resolve_cases("orbit-raising", cases, solver, opts)
                 for key, solver, opts in (("ipopt", "ipopt", {}), ("sqp", "sqp", {}),
                                           ("monotone", "sqp", {"warm_mu_strategy": "monotone"}))}
 
