@@ -32,6 +32,7 @@ Nothing is edited by hand.
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 import warnings
 
@@ -125,13 +126,8 @@ def _cached_row(prepare, run_with):
     """A row's ``run(solver, options)``: ``run_with(prepare(), solver, options)``, with
     ``prepare()`` (the IPOPT solutions the guesses come from) computed at the row's first run and
     reused by both solvers and every repeat."""
-    cache: list = []
-
-    def run(solver, options):
-        if not cache:
-            cache.append(prepare())
-        return run_with(cache[0], solver, options)
-    return run
+    prepare = functools.cache(prepare)
+    return lambda solver, options: run_with(prepare(), solver, options)
 
 
 def _mesh_row(problem, **kw):
