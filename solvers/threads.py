@@ -20,42 +20,35 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import glob
 import os
 from typing import Iterator
 
-_NUMPY: list = []      # threadpoolctl's controller, found once per process (its library scan: 5 ms)
-_CASADI: list = []     # CasADi's OpenBLAS (ctypes handle) or None, found once per process
-
-
+@functools.cache
 def casadi_openblas():
     """CasADi's bundled OpenBLAS as a ctypes library with ``openblas_set_num_threads``, or
     None (a CasADi built against another BLAS).
 
     The copy IPOPT's MUMPS is linked to is the one loaded under its soname
     (``libcasadi-tp-openblas.so.0``); the wheel has other, separate files of the same library
-    (not symbolic links), and loading one of those would start a second OpenBLAS."""
-    if not _CASADI:
-        lib = None
+    (not symbolic links), and loading one of those would start a second OpenBLAS.  Found once
+    per process."""
+    try:
+        import casadi
+    except ImportError:  # pragma: no cover - casadi is a dependency
+        return None
+    found = sorted(glob.glob(os.path.join(os.path.dirname(casadi.__file__), "libcasadi-tp-openblas*")))
+    found.sort(key=lambda p: not p.endswith(".so.0"))      # the soname's copy first
+    for path in found:
         try:
-            import casadi
-
-            folder = os.path.dirname(casadi.__file__)
-            found = sorted(glob.glob(os.path.join(folder, "libcasadi-tp-openblas*")))
-            found.sort(key=lambda p: not p.endswith(".so.0"))      # the soname's copy first
-            for path in found:
-                try:
-                    cand = ctypes.CDLL(path)
-                    cand.openblas_get_num_threads.restype = ctypes.c_int
-                    cand.openblas_set_num_threads.argtypes = [ctypes.c_int]
-                    lib = cand
-                    break
-                except (OSError, AttributeError):
-                    continue
-        except ImportError:  # pragma: no cover - casadi is a dependency
-            lib = None
-        _CASADI.append(lib)
-    return _CASADI[0]
+            lib = ctypes.CDLL(path)
+            lib.openblas_get_num_threads.restype = ctypes.c_int
+            lib.openblas_set_num_threads.argtypes = [ctypes.c_int]
+            return lib
+        except (OSError, AttributeError):
+            continue
+    return None
 
 
 @contextlib.contextmanager
@@ -79,11 +72,16 @@ def blas_threads(n: int | None = 1) -> Iterator[None]:
             lib.openblas_set_num_threads(before)
 
 
-def _numpy_limit(n: int):
+@functools.cache
+def _numpy_controller():
+    """threadpoolctl's controller, found once per process (its library scan: 5 ms), or None."""
     try:
         from threadpoolctl import ThreadpoolController
     except ImportError:  # optional dependency
-        return contextlib.nullcontext()
-    if not _NUMPY:
-        _NUMPY.append(ThreadpoolController())
-    return _NUMPY[0].limit(limits=n, user_api="blas")
+        return None
+    return ThreadpoolController()
+
+
+def _numpy_limit(n: int):
+    ctl = _numpy_controller()
+    return contextlib.nullcontext() if ctl is None else ctl.limit(limits=n, user_api="blas")
