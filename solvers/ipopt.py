@@ -54,6 +54,28 @@ QAMD = 6
 #: per iteration ~linear, benchmarks/mesh_scaling.py --pivtol); IPOPT raises it itself when needed.
 PIVTOL = 1e-8
 
+#: The barrier rule's switch (option ``mu_stall_iterations``): a solve under IPOPT's adaptive rule
+#: that has stayed at its smallest barrier parameter (IPOPT's ``mu_min``) for this many consecutive
+#: iterations without converging continues under the monotone rule from its last iterate.
+#: Measured (docs/benchmarks.md, "The barrier rule"): on the library's 20 problems the longest such
+#: run of a converging solve is 9 iterations (orbit raising, which converges there), so none of them
+#: switches; on the quadrotor's peer ladders the adaptive rule stalls there for 20-170 iterations
+#: (LGR 4 x 24: 435 iterations in all) and the switched solves finish in a few dozen more.
+MU_STALL_ITERATIONS = 10
+
+#: IPOPT's default ``mu_min`` (the adaptive rule's smallest barrier parameter)
+IPOPT_MU_MIN = 1e-11
+
+#: the smallest barrier parameter a continued solve starts from (the barrier rule's switch): the
+#: stalled one, IPOPT's ``mu_min``.  Measured on the quadrotor: from 1e-9 the monotone rule stops at
+#: that barrier parameter (complementarity 1e-9 passes ``tol`` 1e-8) with the objective 5e-7 above
+#: the unswitched solve's (LGR 4 x 24); from 1e-11 both agree to 3e-11.
+CONTINUE_MU_MIN = IPOPT_MU_MIN
+
+#: IPOPT's warm-start pushes of a continued solve (the barrier rule's switch): the iterate is
+#: interior already and its multipliers belong to the barrier parameter it carries.
+CONTINUE_PUSH = 1e-9
+
 #: Options IPOPT accepts that its documentation does not list (``sb``: no banner).
 UNDOCUMENTED_OPTIONS = {"sb": ("string", ("yes", "no"))}
 
@@ -254,6 +276,7 @@ class IterationCallback(ca.Callback):
     def __init__(self, nlp: NLP, report: ProgressCallback | None):
         ca.Callback.__init__(self)
         self._nx, self._ng = nlp.n, nlp.m
+        self._watch: tuple[Any, int, float] | None = None
         self.reset(nlp, report)
         self.construct("ocpkit_progress", {"enable_fd": False})
 
@@ -262,9 +285,30 @@ class IterationCallback(ca.Callback):
         self._lbg, self._ubg, self._fs = nlp.lbg, nlp.ubg, nlp.f_scale
         self._report = report
         self._it = 0
+        self._skip = False
+        self.stalled = False
         self.last_x = None
         self.exception: BaseException | None = None
         self.sigint: str | bool = False        # the name of the stop signal that arrived
+
+    def watch(self, solver, window: int, mu_min: float) -> None:
+        """Stop the solve (``stalled``) once ``solver``'s barrier parameter has been at ``mu_min``
+        for ``window`` consecutive iterations (the barrier rule's switch; IPOPT's iteration record,
+        ``solver.stats()["iterations"]``, is read while it runs)."""
+        self._watch = (solver, int(window), float(mu_min) * (1.0 + 1e-6))
+
+    def _stalls(self) -> bool:
+        solver, window, floor = self._watch
+        mus = solver.stats().get("iterations", {}).get("mu") or []
+        return len(mus) >= window and max(mus[-window:]) <= floor
+
+    def continuing(self) -> tuple[Any, int, float] | None:
+        """The next solve continues this one (the barrier rule's switch): its iteration 0 is this
+        solve's last iterate, not reported again, the count goes on and nothing is watched.
+        Returns the watch, for :meth:`watch` after the continued solve."""
+        self._skip, self.stalled = True, False
+        watched, self._watch = self._watch, None
+        return watched
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -291,19 +335,24 @@ class IterationCallback(ca.Callback):
     def eval(self, arg):
         x = np.asarray(arg[0]).reshape(-1)
         self.last_x = x.copy()
+        if self._skip:
+            self._skip = False
+            return [1] if self.sigint else [0]
         self._it += 1
         if self.sigint:
             return [1]
-        if self._report is None:
-            return [0]
-        f = float(arg[1]) * self._fs
-        g = np.asarray(arg[2]).reshape(-1)
-        inf = float(np.max(np.maximum(0, np.maximum(self._lbg - g, g - self._ubg)), initial=0.0))
-        try:
-            self._report(self._it - 1, f, inf, {})
-        except BaseException as exc:  # noqa: BLE001 - ends the solve with a status, never a traceback
-            self.exception = exc
-            return [1]  # non-zero asks IPOPT to stop
+        if self._report is not None:
+            f = float(arg[1]) * self._fs
+            g = np.asarray(arg[2]).reshape(-1)
+            inf = float(np.max(np.maximum(0, np.maximum(self._lbg - g, g - self._ubg)), initial=0.0))
+            try:
+                self._report(self._it - 1, f, inf, {})
+            except BaseException as exc:  # noqa: BLE001 - ends the solve with a status, never a traceback
+                self.exception = exc
+                return [1]  # non-zero asks IPOPT to stop
+        if self._watch is not None and self._stalls():
+            self.stalled = True
+            return [1]      # the session continues the solve under the monotone rule
         return [0]
 
 
@@ -346,6 +395,16 @@ class Ipopt(Backend):
     hessian : {"exact", "limited-memory"}
     warm_start : bool
         Use the multipliers in the NLP (``lam_g0``/``lam_x0``) and IPOPT's warm-start options.
+    mu_strategy : {"adaptive", "monotone"}
+        IPOPT's barrier rule (default ``"adaptive"``, with the switch of ``mu_stall_iterations``).
+    mu_stall_iterations : int or None
+        The barrier rule's fallback (default :data:`MU_STALL_ITERATIONS`): a solve under IPOPT's
+        adaptive rule that stays at its smallest barrier parameter (``mu_min``) for this many
+        consecutive iterations without converging continues from its last iterate (primal point
+        and multipliers) under the monotone rule, from ``mu_init`` :data:`CONTINUE_MU_MIN`.  It
+        applies when ``mu_strategy`` is ``"adaptive"`` and was not set by the caller (or
+        ``mu_stall_iterations`` was); ``None`` turns it off.  ``sol.stats["mu_switch_iteration"]``
+        records a switch.
     derivatives : {"auto", "structure", "ad"}
         Where IPOPT's gradient, Jacobian and Hessian come from: the transcription's exact
         structured derivatives (:attr:`ocp.NLP.derivatives`) or CasADi's AD of the NLP's
@@ -376,7 +435,7 @@ class Ipopt(Backend):
     handles_parameters = True
     option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
                        "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None,
-                       "derivatives": "auto", "blas_threads": 1}
+                       "derivatives": "auto", "blas_threads": 1, "mu_stall_iterations": MU_STALL_ITERATIONS}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -390,6 +449,10 @@ class Ipopt(Backend):
                                     "not one of: auto, structure, ad")
         # the wrapper's own options that are IPOPT's go through IPOPT's list too
         self.check_native_options({k: self.options[k] for k in ("mu_strategy",)})
+        stall = self.options["mu_stall_iterations"]
+        if stall is not None and (isinstance(stall, bool) or not isinstance(stall, (int, np.integer)) or stall < 1):
+            raise MethodOptionError(f"solver 'ipopt': option mu_stall_iterations={stall!r} is not a positive "
+                                    "integer or None")
         bt = self.options["blas_threads"]
         if bt is not None and (isinstance(bt, bool) or not isinstance(bt, (int, np.integer)) or bt < 1):
             raise MethodOptionError(f"solver 'ipopt': option blas_threads={bt!r} is not a positive "
@@ -448,6 +511,31 @@ class Ipopt(Backend):
                 o.pop(k, None)
             if "mu_init" not in self.native_options:
                 o.pop("mu_init", None)
+        return o
+
+    def stall_rule(self) -> tuple[int, float] | None:
+        """``(iterations, mu_min)`` of the barrier rule's switch (option ``mu_stall_iterations``):
+        a solve at IPOPT's smallest barrier parameter ``mu_min`` for that many iterations continues
+        under the monotone rule; None when the rule is the caller's for the whole solve."""
+        stall = self.options["mu_stall_iterations"]
+        if stall is None or self.options["mu_strategy"] != "adaptive":
+            return None
+        if "mu_strategy" in self.explicit_options and "mu_stall_iterations" not in self.explicit_options:
+            return None
+        return int(stall), float(self.native_options.get("mu_min", IPOPT_MU_MIN))
+
+    def continue_options(self, mu: float, iterations_left: int, time_left: float | None) -> dict[str, Any]:
+        """IPOPT's options of a solve continued under the monotone rule from an iterate with barrier
+        parameter ``mu`` (the barrier rule's switch)."""
+        o = dict(self._ipopt_options())
+        o.update({"mu_strategy": "monotone", "mu_init": max(float(mu), CONTINUE_MU_MIN),
+                  "max_iter": int(iterations_left),
+                  "warm_start_init_point": "yes"})
+        o.update({k: CONTINUE_PUSH for k in ("warm_start_bound_push", "warm_start_mult_bound_push",
+                                             "warm_start_slack_bound_push", "warm_start_bound_frac",
+                                             "warm_start_slack_bound_frac")})
+        if time_left is not None:
+            o["max_wall_time"] = max(float(time_left), 1e-3)
         return o
 
     def mesh_loop_options(self, tolerance: float) -> dict[str, Any]:
@@ -516,6 +604,11 @@ class IpoptSession:
     One session solves one NLP at a time: :meth:`solve` holds a lock of the session (solves in
     several threads on one session run one after the other; separate sessions, e.g. separate
     ``ocp.solve`` calls, run in parallel).
+
+    The barrier rule's switch (option ``mu_stall_iterations``): the iteration callback stops a
+    solve whose adaptive barrier parameter has stalled at ``mu_min``; it then continues under the
+    monotone rule from its last iterate and multipliers, in a solver built for it (its time and
+    iteration limits are what the first part left).
     """
 
     def __init__(self, backend: "Ipopt", nlp: NLP):
@@ -525,27 +618,34 @@ class IpoptSession:
         self.build_time = 0.0
         self.lock = threading.Lock()
 
+    def _nlpsol(self, nlp: NLP, ipopt: dict[str, Any], cb: "IterationCallback"):
+        """``casadi.nlpsol`` of ``nlp`` with IPOPT options ``ipopt``, reporting to ``cb``, and the
+        :class:`IpoptLog` it writes to."""
+        log = IpoptLog()
+        ipopt = dict(ipopt, **log.options(self.backend.native_options))
+        opts: dict[str, Any] = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
+                                "show_eval_warnings": False, "iteration_callback": cb}
+        t0 = time.perf_counter()
+        try:
+            if self.backend.uses_structure(nlp):
+                opts.update(exact_derivatives(nlp))
+                problem = exact_problem(nlp)
+            else:
+                problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}
+            solver = ca.nlpsol("ocpkit_ipopt", "ipopt", problem, opts)
+        finally:
+            log.opened()
+        self.build_time += time.perf_counter() - t0
+        return solver, log
+
     def _solver(self, nlp: NLP, warm: bool):
         if warm not in self._built:
-            o = self.backend.session_options(warm)
-            log = IpoptLog()
-            o.update(log.options(self.backend.native_options))
-            opts: dict[str, Any] = {"ipopt": o, "print_time": False, "error_on_fail": False,
-                                    "show_eval_warnings": False}
             # always installed: it keeps the last iterate for interruptions and callback errors
             cb = IterationCallback(nlp, None)
-            opts["iteration_callback"] = cb
-            t0 = time.perf_counter()
-            try:
-                if self.backend.uses_structure(nlp):
-                    opts.update(exact_derivatives(nlp))
-                    problem = exact_problem(nlp)
-                else:
-                    problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}
-                solver = ca.nlpsol("ocpkit_ipopt", "ipopt", problem, opts)
-            finally:
-                log.opened()
-            self.build_time += time.perf_counter() - t0
+            solver, log = self._nlpsol(nlp, self.backend.session_options(warm), cb)
+            rule = self.backend.stall_rule()
+            if rule is not None:
+                cb.watch(solver, *rule)
             self._built[warm] = (solver, cb, log)
         return self._built[warm]
 
@@ -574,7 +674,43 @@ class IpoptSession:
                     args["lam_g0"] = nlp.lam_g0
                 if nlp.lam_x0 is not None:
                     args["lam_x0"] = nlp.lam_x0
-            return self._run(solver, cb, log, nlp, args, t_start)
+            result = self._run(solver, cb, log, nlp, args, t_start)
+            if cb.stalled and not cb.sigint and cb.exception is None and result.lam_g is not None:
+                result = self._continue(nlp, solver, cb, args, result, t_start)
+            return result
+
+    def _continue(self, nlp: NLP, first, cb: "IterationCallback", args: dict, result: NLPResult,
+                  t_start: float) -> NLPResult:
+        """The barrier rule's switch: ``result`` (stopped by the stall) continued under the monotone
+        rule from its iterate and multipliers, in a solver built for it (its build time counts in
+        :attr:`build_time`); the log is both parts'."""
+        switch = result.iterations
+        mus = first.stats().get("iterations", {}).get("mu") or []
+        if not mus:
+            return result
+        mu = float(mus[-1])
+        limit = self.backend.options["max_wall_time"]
+        time_left = None if limit is None else float(limit) - (time.perf_counter() - t_start)
+        o = self.backend.continue_options(mu, int(self.backend.options["max_iter"]) - switch, time_left)
+        try:
+            solver, log = self._nlpsol(nlp, o, cb)
+        except RuntimeError as exc:
+            result.status, result.message = "error", f"IPOPT's monotone continuation could not be set up: {exc}"
+            return result
+        more = dict(args, x0=result.x, lam_g0=result.lam_g, lam_x0=result.lam_x)
+        watched = cb.continuing()
+        try:
+            out = self._run(solver, cb, log, nlp, more, t_start)
+        finally:
+            log.close()
+            if watched is not None:
+                cb.watch(*watched)
+        out.iterations += switch
+        out.log = result.log + out.log
+        out.stats.update({"mu_switch_iteration": switch, "mu_at_switch": mu,
+                          "t_wall_total": float(result.stats.get("t_wall_total", 0.0))
+                          + float(out.stats.get("t_wall_total", 0.0))})
+        return out
 
     def _run(self, solver, cb: "IterationCallback", log: IpoptLog, nlp: NLP, args: dict,
              t_start: float) -> NLPResult:

@@ -427,7 +427,9 @@ def test_acceptable_far_from_a_kkt_point_is_not_a_success():
     sol = ocp.solve(CartesianPendulum(), transcription="lg", nodes=10, intervals=10, verify=False)
     assert sol.stats["native_status"] == "Solved_To_Acceptable_Level"
     assert sol.status == "not_converged" and not sol.success
-    assert sol.stats["kkt_dual"] > 1e3 and "dual infeasibility" in sol.message and "100 x tol" in sol.message
+    # the barrier rule's switch continues this solve under the monotone rule; it still stops far
+    # from a KKT point (dual infeasibility 2.35 where IPOPT's adaptive rule alone leaves 1e5)
+    assert sol.stats["kkt_dual"] > 100 * 1e-8 and "dual infeasibility" in sol.message and "100 x tol" in sol.message
 
 
 def test_failed_solve_reports_the_objective_at_its_last_iterate():
