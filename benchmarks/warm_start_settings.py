@@ -3,14 +3,15 @@
 Usage::
 
     PYTHONPATH=. python benchmarks/warm_start_settings.py [--methods lg:30:1,lg:20:2] [--replans 8]
-        [--seed 0] [--max-move 0.1] [--settings JSON]
+        [--seed 0] [--max-move 0.1] [--settings JSON] [--cold JSON]
 
 For each method (``transcription:nodes:intervals``; LG 30 x 1 is the quadrotor's default, ocpkit's
 default mesh) the quadrotor is solved at its target (2, 100, 100); then ``--replans`` targets, each
 coordinate moved by a uniform factor in [1 - max_move, 1 + max_move] (seed 0: the targets of
 ``benchmarks/prepared_resolve.py``), are solved
 
-* cold: ``ocp.solve`` of the problem with the new target from its own guess (the backend's defaults);
+* cold: ``ocp.solve`` of the problem with the new target from its own guess (the backend's defaults,
+  or each of ``--cold``'s option sets);
 * on one ``ocp.prepare`` plan per setting, chained: each replan from the previous replan's solution
   (``plan.solve(final=..., guess=previous)``), and also each from the original target's solution
   (``from first``): a setting is ``{"warm_start": bool, IPOPT options...}``; ``warm_start=True``
@@ -48,15 +49,18 @@ def signed(sol) -> int:
     return its if sol.status == "optimal" else -its
 
 
-def run_method(method: dict, targets, settings) -> None:
+def run_method(method: dict, targets, settings, cold_settings) -> None:
     base = np.array(CONDITION_I)
     first = ocp.solve(Quadrotor(target=tuple(base)), verify=False, **method)
-    cold = [signed(ocp.solve(Quadrotor(target=tuple(t)), verify=False, **method)) for t in targets]
     label = f"{method['transcription'].upper()} {method['nodes']} x {method['intervals']}"
     print(f"\n{label}: the original target {first.stats['iterations']} iterations ({first.status})\n")
     print("| start | settings | chained: iterations per replan | total | from first: per replan | total |")
     print("|---|---|---|---|---|---|")
-    print(f"| cold | the backend's defaults | {cold} | {sum(map(abs, cold))} | | |", flush=True)
+    for options in cold_settings:
+        cold = [signed(ocp.solve(Quadrotor(target=tuple(t)), verify=False, options=options, **method))
+                for t in targets]
+        desc = ", ".join(f"{k}={v}" for k, v in options.items()) or "the backend's defaults"
+        print(f"| cold | {desc} | {cold} | {sum(map(abs, cold))} | | |", flush=True)
     for setting in settings:
         opts = dict(setting)
         warm = bool(opts.pop("warm_start"))
@@ -79,6 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-move", type=float, default=0.1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--settings", default=None, help="JSON list of settings (default: default_settings())")
+    ap.add_argument("--cold", default="[{}]", help="JSON list of IPOPT options of the cold solves (default: [{}])")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     from ocp.bench.report import versions
@@ -90,7 +95,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"commit {versions()['ocpkit_commit']}; {a.replans} targets moved by up to {a.max_move:g} (seed {a.seed})")
     for m in a.methods.split(","):
         tr, n, k = m.split(":")
-        run_method({"transcription": tr, "nodes": int(n), "intervals": int(k), "solver": "ipopt"}, targets, settings)
+        run_method({"transcription": tr, "nodes": int(n), "intervals": int(k), "solver": "ipopt"}, targets, settings,
+                   json.loads(a.cold))
 
 
 if __name__ == "__main__":

@@ -57,10 +57,12 @@ PIVTOL = 1e-8
 #: The barrier rule's switch (option ``mu_stall_iterations``): a solve under IPOPT's adaptive rule
 #: that has stayed at its smallest barrier parameter (IPOPT's ``mu_min``) for this many consecutive
 #: iterations without converging continues under the monotone rule from its last iterate.
-#: Measured (docs/benchmarks.md, "The barrier rule"): on the library's 20 problems the longest such
-#: run of a converging solve is 9 iterations (orbit raising, which converges there), so none of them
-#: switches; on the quadrotor's peer ladders the adaptive rule stalls there for 20-170 iterations
-#: (LGR 4 x 24: 435 iterations in all) and the switched solves finish in a few dozen more.
+#: Measured (docs/benchmarks.md, "The barrier rule"): over the 29 library problems at their default
+#: methods the longest such run is 9 iterations (orbit raising, which converges there, and the
+#: waypoints mission, which leaves ``mu_min`` again), so none of them switches; on the quadrotor's
+#: ladders the adaptive rule stalls there for up to several hundred iterations (LGR 4 x 24: 435
+#: iterations without the switch, 93 with it).  5 switches on three library problems, 20 takes
+#: 3000 iterations on the quadrotor at LG 4 x 48.
 MU_STALL_ITERATIONS = 10
 
 #: IPOPT's default ``mu_min`` (the adaptive rule's smallest barrier parameter)
