@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SolutionFileError
-from .files import decode, encode, write_text_atomic
+from .files import decode, encode, read_json, write_text_atomic
 from .nlp import SUCCESS_STATUSES
 
 #: the file format of a closed loop (:meth:`ClosedLoop.save`)
@@ -167,18 +167,7 @@ class ClosedLoop:
         SolutionFileError
             A missing, truncated, corrupt or newer-version file, or one that holds no closed loop.
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise SolutionFileError(f"no closed-loop file at {str(path)!r}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SolutionFileError(f"cannot read {str(path)!r}: {exc}") from exc
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise SolutionFileError(f"{str(path)!r} is truncated or corrupt (invalid JSON at line {exc.lineno}, "
-                                    f"column {exc.colno}); run the loop again to regenerate it") from exc
+        d = read_json(path, "closed-loop file")
         return cls.from_dict(d, repr(str(path)))
 
     # -- figures ------------------------------------------------------------------------

@@ -114,27 +114,9 @@ def write_text_atomic(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (a temporary file in the same folder, fsync, rename);
     the folder is created when missing.  A target that is not a regular file (:func:`is_special`)
     is written directly."""
-    path = Path(path)
-    if is_special(path):
-        with open(path, "w", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(text)
-            fh.flush()
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
-    try:
-        os.fchmod(fd, file_mode(path))
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 #: The key of a file's checksum (:func:`content_checksum`).
