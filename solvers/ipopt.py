@@ -71,7 +71,7 @@ IPOPT_MU_MIN = 1e-11
 #: the smallest barrier parameter a continued solve starts from (the barrier rule's switch): the
 #: stalled one, IPOPT's ``mu_min``.  Measured on the quadrotor: from 1e-9 the monotone rule stops at
 #: that barrier parameter (complementarity 1e-9 passes ``tol`` 1e-8) with the objective 5e-7 above
-#: the unswitched solve's (LGR 4 x 24); from 1e-11 both agree to 3e-11.
+#: the unswitched solve's (LGR 4 x 24); from 1e-11 both agree to 4e-11.
 CONTINUE_MU_MIN = IPOPT_MU_MIN
 
 #: IPOPT's warm-start pushes of a continued solve (the barrier rule's switch): the iterate is
