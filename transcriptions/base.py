@@ -457,7 +457,7 @@ class TranscribedProblem:
 
         tr, lay, nlp = self.transcription, self.layout, self.nlp
         xs = nlp.x_scale
-        start = StartPoint(lay, *tr.initial_guess(model, lay, guess))
+        start = self.start_point(model, guess)
         p_value = parameter_vector(model, start, f"problem {model.name!r}")
         start.Z = algebraic_start(model, start, guess)
         check_start_finite(model, start)
@@ -475,6 +475,10 @@ class TranscribedProblem:
             lbx[ids[idx]] = ubx[ids[idx]] = np.asarray(val, float) / xs[ids[idx]]
         new = nlp.with_values(x0=x0 / xs, lbx=lbx, ubx=ubx, lam_g0=None, lam_x0=None, p_value=p_value)
         return dataclasses.replace(self, model=model, nlp=new, build_time=0.0)
+
+    def start_point(self, model: ProblemModel, guess: dict | None = None) -> StartPoint:
+        """The start point of :meth:`retarget` on this layout (:meth:`Transcription.initial_guess`)."""
+        return StartPoint(self.layout, *self.transcription.initial_guess(model, self.layout, guess))
 
     def initial_multipliers(self, data: dict) -> tuple[np.ndarray, np.ndarray]:
         """Scaled ``(lam_g0, lam_x0)`` of this NLP from another solution's multiplier data

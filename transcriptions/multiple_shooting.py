@@ -46,14 +46,15 @@ from ocp.model import ProblemModel
 from ocp.nlp import NLP
 from ocp.scaling import constraint_scale, objective_scale
 
-from .assembly import (ConstraintRows, StartPoint, check_start_finite, decision_vector, parameter_vector,
-                       variable_scales)
+from .assembly import (ConstraintRows, StartPoint, algebraic_start, check_final_values, check_start_finite,
+                       check_start_index_one, decision_vector, parameter_vector, variable_scales)
 from .base import Layout, layout_guess, unpack_decision
-from .derivatives import StructureData, end_arguments, ends_function, function_parameters, point_function
+from .derivatives import StructureData, end_arguments, ends_function, point_function
 from .mesh import as_degrees, mesh_boundaries
 from .segments import SegmentTranscription
-from .shooting_functions import (INTEGRATORS, SUNDIALS, IntegratorSpec, argument_rows, interval_function,
-                                 sample_function, state_jacobian)
+from .shooting_arguments import ArgumentMap, interval_arguments, parameter_count, point_arguments
+from .shooting_functions import INTEGRATORS, SUNDIALS, IntegratorSpec, interval_function, sample_function, state_jacobian
+from .shooting_measurements import ShootingMeasurements
 from .shooting_solution import ShootingProblem, interior_samples
 from .structure import NLPStructure, Pointwise, Structure
 from .timing import FixedMesh
@@ -112,10 +113,10 @@ class MultipleShooting:
     option_defaults: dict[str, Any] = {"integrator": "rk4", "steps": 1, "controls": "constant",
                                        "rtol": 1e-10, "atol": 1e-10, "scale": True, "structured": True}
     supports_integral_constraints = True
-    #: measurements are read from collocation polynomials; the shooting NLP has none
-    supports_measurements = False
-    #: the integrators here are ODE integrators (algebraic states need a collocation transcription)
-    supports_algebraics = False
+    #: measurements read the integrated states at their times (:mod:`transcriptions.shooting_measurements`)
+    supports_measurements = True
+    #: algebraic states at the boundaries, the intervals integrated by IDAS (``integrator="idas"``)
+    supports_algebraics = True
 
     def __init__(self, nodes: int | Sequence[int] | None = None, intervals: int = 1,
                  mesh: Sequence[float] | None = None, **options: Any):
@@ -175,7 +176,8 @@ class MultipleShooting:
 
     # -- layout and guess -------------------------------------------------------------
     def layout(self, model: ProblemModel) -> ShootingLayout:
-        """States at every boundary, each followed by the controls that start there."""
+        """States at every boundary, each followed by the controls that start there and (a DAE)
+        the algebraic states there (``z_index``, (nz, K + 1))."""
         K, linear = self.intervals, self.options["controls"] == "linear"
         nx, nu = model.nx, model.nu
         n_ctrl = K + 1 if linear else K
@@ -186,11 +188,14 @@ class MultipleShooting:
             t0_index, n = n, n + 1
         if model.tf.free:
             tf_index, n = n, n + 1
+        nz = model.nz
         x_index, u_index = np.zeros((nx, K + 1), int), np.zeros((nu, n_ctrl), int)
+        z_index = np.zeros((nz, K + 1), int)
         for j in range(K + 1):
             x_index[:, j] = np.arange(n, n + nx); n += nx
             if j < n_ctrl:
                 u_index[:, j] = np.arange(n, n + nu); n += nu
+            z_index[:, j] = np.arange(n, n + nz); n += nz
         colloc = np.arange(n_ctrl)
         return ShootingLayout(
             boundaries=np.asarray(self.boundaries, float), degrees=list(self.degrees), schemes=[],
@@ -198,7 +203,7 @@ class MultipleShooting:
             interval_points=[np.array([k, k + 1]) for k in range(K)],
             interval_colloc=[np.array([k, k + 1]) if linear else np.array([k]) for k in range(K)],
             colloc=colloc, x_index=x_index, u_index=u_index, p_index=p_index, t0_index=t0_index,
-            tf_index=tf_index, n=n, path_x=np.arange(K + 1),
+            tf_index=tf_index, n=n, z_index=z_index, path_x=np.arange(K + 1),
             path_u=np.arange(K + 1) if linear else np.minimum(np.arange(K + 1), K - 1), linear=linear)
 
     def initial_guess(self, model: ProblemModel, layout: ShootingLayout, guess: dict | None = None):
@@ -208,17 +213,24 @@ class MultipleShooting:
         control_tau = None if layout.linear else 0.5 * (b[:-1] + b[1:])
         return layout_guess(model, layout, guess, control_tau)
 
+    def start_point(self, model: ProblemModel, layout: ShootingLayout, guess: dict | None = None) -> "ShootingStart":
+        """The start on ``layout`` (:meth:`initial_guess`), its functions' points the boundaries."""
+        return ShootingStart(layout, *self.initial_guess(model, layout, guess))
+
     # -- the NLP ----------------------------------------------------------------------
     def transcribe(self, model: ProblemModel, guess: dict | None = None) -> ShootingProblem:
         """The scaled NLP of ``model`` on this mesh (the module docstring)."""
         t_start = time.perf_counter()
         check_model(model, self.spec)
         lay = self.layout(model)
-        start = StartPoint(lay, *self.initial_guess(model, lay, guess))
+        start = self.start_point(model, lay, guess)
         p_value = parameter_vector(model, start, f"problem {model.name!r}")
+        start.Z = algebraic_start(model, start, guess)
         check_start_finite(model, start)
+        check_final_values(model, start)
         use_scale = bool(self.options["scale"])
         scales = variable_scales(model, start, use_scale)
+        check_start_index_one(model, start, (scales.x, scales.u, scales.z))
         box = decision_vector(model, start, scales, self.fixed_controls, FixedMesh(lay))
         spec = self.spec
         parts = ShootingParts(model, lay, spec, box.x_scale, scales.x)
@@ -240,10 +252,39 @@ class MultipleShooting:
         nlp = NLP(x=V, f=f_struct.values(V, P), g=g_struct.values(V, P),
                   lbx=box.lbx / box.x_scale, ubx=box.ubx / box.x_scale, lbg=lbg, ubg=ubg, x0=v0,
                   x_scale=box.x_scale, g_scale=rows.g_scale(), f_scale=fs,
-                  meta={"transcription": self.name, "problem": model.name}, derivative_functions=derivatives,
-                  p=P, p_value=p_value)
+                  meta={"transcription": self.name, "problem": model.name, **parts.measurements.meta(V, P)},
+                  derivative_functions=derivatives, p=P, p_value=p_value)
         return ShootingProblem(self, model, lay, nlp, node_weights(lay.tau), time.perf_counter() - t_start,
                                parts=parts)
+
+
+@dataclass
+class ShootingStart(StartPoint):
+    """The start of a multiple-shooting NLP (:class:`transcriptions.assembly.StartPoint`) whose
+    functions of ``(x, u, t, p[, z])`` are evaluated at the ``K + 1`` boundaries, boundary ``j``
+    with the control ``path_u[j]`` (the interval that starts there; at ``t_f`` the last one's):
+    where the path constraints and the algebraic equations are imposed and the algebraic states
+    live (``Z`` (nz, K + 1)).  The checks of the start (finite values, the index-1 test, the final
+    values) and the algebraic states' start run there."""
+
+    @property
+    def colloc_times(self) -> np.ndarray:
+        """The times of the boundaries."""
+        return self.point_times[self.layout.path_x]
+
+    def colloc_arguments(self) -> tuple:
+        """``(x, u, t, p)`` at the boundaries, one column each (without ``z``)."""
+        lay = self.layout
+        n = len(lay.path_x)
+        Pm = np.tile(self.P[:, None], (1, n)) if len(self.P) else np.zeros((0, n))
+        if self.inputs is not None:
+            Pm = np.vstack([Pm, self.inputs[:, lay.path_x]])
+        return self.X[:, lay.path_x], self.U[:, lay.path_u], self.colloc_times[None, :], Pm
+
+    def at_collocation(self, fun: ca.Function) -> np.ndarray:
+        """``fun(x, u, t, p[, z])`` at every boundary, (n_out, K + 1)."""
+        z = () if self.Z is None else (self.Z,)
+        return np.asarray(fun.map(len(self.layout.path_x))(*self.colloc_arguments(), *z), float)
 
 
 def checked_options(name: str, defaults: dict, given: dict) -> dict:
@@ -281,14 +322,16 @@ def checked_options(name: str, defaults: dict, given: dict) -> dict:
 
 
 def check_model(model: ProblemModel, spec: IntegratorSpec) -> None:
-    """Refuse what multiple shooting cannot integrate, before anything is built."""
+    """Refuse what the chosen integrator cannot integrate, before anything is built: a DAE
+    needs ``"idas"``, and ``"idas"`` a DAE."""
     nz = int(getattr(model, "nz", 0) or 0)
-    if nz:
+    if nz and spec.integrator != "idas":
         raise MethodOptionError(
-            f"problem {model.name!r} has {nz} algebraic state(s), which transcription 'multiple-shooting' "
-            "does not integrate; use a collocation transcription ('lg', 'lgr', 'trapezoidal', "
-            "'hermite-simpson')")
-    if spec.integrator == "idas":
+            f"problem {model.name!r} has {nz} algebraic state(s) ({', '.join(model.algebraic_names)}), which "
+            f"integrator {spec.integrator!r} of transcription 'multiple-shooting' does not integrate (it integrates "
+            "ODEs); give integrator=\"idas\" (transcription_options={'integrator': 'idas'}), which integrates the "
+            "differential-algebraic equations, or use a collocation transcription ('lg', 'lgr', ...)")
+    if spec.integrator == "idas" and not nz:
         raise MethodOptionError(
             f"transcription 'multiple-shooting': integrator 'idas' integrates differential-algebraic "
             f"equations, and problem {model.name!r} has no algebraic states; use integrator 'cvodes' "
@@ -306,140 +349,52 @@ def node_weights(tau: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------
-# the arguments of the pointwise functions
-# --------------------------------------------------------------------------------------
-class ArgumentMap:
-    """The arguments ``Z v + P p + z`` of ``N`` points, ``nz`` rows each (column-stacked)."""
-
-    def __init__(self, nz: int, N: int, n: int, n_p: int):
-        self.nz, self.N, self.n, self.n_p = nz, N, n, n_p
-        self.zr: list[int] = []
-        self.zc: list[int] = []
-        self.zv: list[float] = []
-        self.pr: list[int] = []
-        self.pc: list[int] = []
-        self.z = np.zeros(nz * N)
-
-    def variables(self, point: int, row: int, cols, scales) -> None:
-        base = self.nz * point + row
-        cols = list(np.asarray(cols, int).reshape(-1))
-        self.zr += range(base, base + len(cols))
-        self.zc += cols
-        self.zv += list(np.asarray(scales, float).reshape(-1))
-
-    def inputs(self, point: int, row: int, cols) -> None:
-        base = self.nz * point + row
-        cols = list(cols)
-        self.pr += range(base, base + len(cols))
-        self.pc += cols
-
-    def time(self, point: int, row: int, index: int | None, fixed: float | None, scale: float) -> None:
-        if index is None:
-            self.z[self.nz * point + row] = float(fixed)
-        else:
-            self.variables(point, row, [index], [scale])
-
-    def matrices(self):
-        """``Z`` (nz N x n), ``z`` and ``P`` (nz N x n_p, None when no parameter enters)."""
-        m = self.nz * self.N
-        Z = sps.csc_matrix((self.zv, (self.zr, self.zc)), shape=(m, self.n))
-        P = sps.csc_matrix((np.ones(len(self.pr)), (self.pr, self.pc)), shape=(m, self.n_p)) if self.pr else None
-        return Z, self.z.copy(), P
-
-    def at(self, v: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The numerical arguments (nz, N) at the scaled decision vector ``v`` and parameters ``p``."""
-        Z, z, P = self.matrices()
-        flat = Z @ v + z + (P @ p if P is not None else 0.0)
-        return np.asarray(flat, float).reshape(self.N, self.nz).T
-
-
-def input_columns(model: ProblemModel, node: int) -> tuple[list[int], list[int]]:
-    """The NLP parameter entries of the static values and of the varying values at ``node``."""
-    ns, nv = model.n_static, model.n_varying
-    return list(range(ns)), [ns + nv * node + i for i in range(nv)]
-
-
-def interval_arguments(model: ProblemModel, lay: ShootingLayout, x_scale: np.ndarray, n_p: int) -> ArgumentMap:
-    """The interval function's arguments ``z_k`` (:func:`transcriptions.shooting_functions.argument_rows`)."""
-    rows = argument_rows(model, lay.linear)
-    K = lay.intervals
-    args = ArgumentMap(rows["all"].stop, K, lay.n, n_p)
-    for k in range(K):
-        ids = lay.x_index[:, k]
-        args.variables(k, rows["x"].start, ids, x_scale[ids])
-        for name, col in (("ua", k), ("ub", k + 1)):
-            if rows[name].stop > rows[name].start:
-                ids = lay.u_index[:, col]
-                args.variables(k, rows[name].start, ids, x_scale[ids])
-        if model.np_:
-            args.variables(k, rows["p"].start, lay.p_index, x_scale[lay.p_index])
-        static, vary_a = input_columns(model, k)
-        args.inputs(k, rows["p"].start + model.np_, static)
-        args.inputs(k, rows["va"].start, vary_a)
-        args.inputs(k, rows["vb"].start, input_columns(model, k + 1)[1])
-        for name, index, spec in (("t0", lay.t0_index, model.t0), ("tf", lay.tf_index, model.tf)):
-            args.time(k, rows[name].start, index, spec.fixed, x_scale[index] if index is not None else 1.0)
-        args.z[args.nz * k + rows["ta"].start] = lay.tau[k]
-        args.z[args.nz * k + rows["tb"].start] = lay.tau[k + 1]
-    return args
-
-
-def path_arguments(model: ProblemModel, lay: ShootingLayout, x_scale: np.ndarray, n_p: int) -> ArgumentMap:
-    """The arguments ``[x, u, p, t0, tf, tau]`` of the path constraints at the boundaries
-    (:func:`transcriptions.derivatives.point_function`)."""
-    nx, nu, npar = model.nx, model.nu, model.np_
-    n_fun = function_parameters(model)
-    args = ArgumentMap(nx + nu + n_fun + 3, len(lay.path_x), lay.n, n_p)
-    for j, (xc, uc) in enumerate(zip(lay.path_x, lay.path_u)):
-        ids = lay.x_index[:, xc]
-        args.variables(j, 0, ids, x_scale[ids])
-        if nu:
-            ids = lay.u_index[:, uc]
-            args.variables(j, nx, ids, x_scale[ids])
-        if npar:
-            args.variables(j, nx + nu, lay.p_index, x_scale[lay.p_index])
-        static, varying = input_columns(model, int(xc))
-        args.inputs(j, nx + nu + npar, static + varying)
-        at = nx + nu + n_fun
-        for r, index, spec in ((at, lay.t0_index, model.t0), (at + 1, lay.tf_index, model.tf)):
-            args.time(j, r, index, spec.fixed, x_scale[index] if index is not None else 1.0)
-        args.z[args.nz * j + at + 2] = lay.tau[xc]
-    return args
-
-
-# --------------------------------------------------------------------------------------
 # the pieces of the NLP
 # --------------------------------------------------------------------------------------
 class ShootingParts:
     """The pointwise functions of a multiple-shooting NLP and their arguments: the interval
     function (:func:`transcriptions.shooting_functions.interval_function`), the path
-    constraints at the boundaries, the boundary functions at the ends."""
+    constraints and a DAE's algebraic equations at the boundaries, the boundary functions at
+    the ends, the measurements (:class:`transcriptions.shooting_measurements.ShootingMeasurements`)."""
 
     def __init__(self, model: ProblemModel, lay: ShootingLayout, spec: IntegratorSpec, x_scale: np.ndarray,
                  state_scale: np.ndarray):
         self.model, self.layout, self.spec = model, lay, spec
         self.x_scale, self.state_scale = x_scale, state_scale
-        n_p = model.n_static + model.n_varying * len(lay.tau)
+        n_p = parameter_count(model, lay)
         self.interval = interval_function(model, spec)
         self.interval_args = interval_arguments(model, lay, x_scale, n_p)
-        self.path = None
+        self.path = self.algebraic = None
         if model.path is not None and model.n_path:
-            self.path = point_function(model, "path", lambda x, u, t, p, h, alg: [model.path(x, u, t, p)])
-            self.path_args = path_arguments(model, lay, x_scale, n_p)
+            self.path = point_function(model, "path", lambda x, u, t, p, h, alg: [model.path(x, u, t, p, *alg)])
+        if model.nz:
+            self.algebraic = point_function(model, "algebraic",
+                                            lambda x, u, t, p, h, alg: [model.algebraic(x, u, t, p, *alg)])
+        if self.path is not None or self.algebraic is not None:
+            self.point_args = point_arguments(model, lay, x_scale, n_p)
         data = StructureData(model, lay, x_scale, state_scale, None, None, {}, np.zeros(0), 1.0, 1.0)
         self.ends = end_arguments(data)
+        self.measurements = ShootingMeasurements(model, lay, self.interval, spec.expandable, x_scale, n_p)
 
     @property
     def ny(self) -> int:
         return int(self.interval.size1_out(0))
 
+    @property
+    def sample_points(self) -> np.ndarray:
+        """The points ``s`` of an interval where :meth:`samples` integrates to: the interior sample
+        points of the solution's polynomial (a DAE's also the end, for the algebraic states)."""
+        s = interior_samples()
+        return np.append(s, 1.0) if self.model.nz else s
+
     @functools.cached_property
     def sampler(self) -> ca.Function:
-        """The states at the interior sample points of an interval (the solution's polynomial)."""
-        return sample_function(self.model, self.spec, interior_samples())
+        """The states (a DAE's and the algebraic states) at :attr:`sample_points`."""
+        return sample_function(self.model, self.spec, self.sample_points)
 
     def samples(self, args: np.ndarray) -> np.ndarray:
-        """The states at the interior sample points of every interval, (nx, K * n_samples)."""
+        """The states (a DAE's and the algebraic states) at the sample points of every interval,
+        (nx [+ nz], K * n_samples)."""
         return np.asarray(self.sampler.map(args.shape[1])(args), float)
 
     @functools.cached_property
@@ -493,13 +448,16 @@ class ShootingParts:
                 f"(t = {t[0]:.6g} .. {t[1]:.6g}); shorter intervals (intervals=, mesh=), more steps or "
                 "integrator='cvodes' integrate stiff or fast dynamics, or give a better guess")
         out: dict[str, Any] = {"intervals": Y}
-        if self.path is not None:
-            out["path"] = np.asarray(self.path.map(self.path_args.N)(self.path_args.at(v0, p)), float)
+        for key, fun in (("path", self.path), ("algebraic", self.algebraic)):
+            if fun is not None:
+                out[key] = np.asarray(fun.map(self.point_args.N)(self.point_args.at(v0, p)), float)
         if model.boundary is not None and model.n_boundary:
             out["boundary"] = start.at_ends(model.boundary).reshape(-1)
         J = float(start.at_ends(model.terminal_cost).reshape(-1)[0]) if model.terminal_cost is not None else 0.0
         if model.running_cost is not None:
             J += float(np.sum(Y[nx]))
+        if self.measurements.count:
+            J += float(np.sum(self.measurements.residuals_at(v0, p) ** 2))
         if not math.isfinite(J):
             raise EvaluationError(
                 f"problem {model.name!r}: the objective is {J} at the initial guess; check the cost "
@@ -529,6 +487,7 @@ class ShootingParts:
             Z, z, P = self.ends
             parts.append(Pointwise(ends_function(model, "terminal_cost", model.terminal_cost), 1, Z, z,
                                    sps.csc_matrix(np.array([[1.0 / fs]])), P))
+        parts += self.measurements.objective_parts(fs)
         return Structure(lay.n, sps.csc_matrix((1, lay.n)), np.zeros(1), parts)
 
     def constraint_structure(self, rows: ConstraintRows, tf_scale: float) -> Structure:
@@ -546,11 +505,11 @@ class ShootingParts:
             sr += [int(r)] * K; sc += (ny * np.arange(K) + nx + nL + l).tolist(); sv += [1.0 / gs[r]] * K
         parts = [self.pointwise(self.interval, self.interval_args, sps.csc_matrix((sv, (sr, sc)), shape=(m, ny * K)),
                                 self.spec.expandable)]
-        if self.path is not None:
-            ng, N = model.n_path, self.path_args.N
-            ids = lay.path_rows
-            S = sps.csc_matrix((1.0 / gs[ids.T.reshape(-1)], (ids.T.reshape(-1), np.arange(ng * N))), shape=(m, ng * N))
-            parts.append(self.pointwise(self.path, self.path_args, S))
+        for fun, ids in ((self.algebraic, lay.algebraic_rows), (self.path, lay.path_rows)):
+            if fun is not None:
+                flat = ids.T.reshape(-1)          # point-major, as the mapped outputs
+                S = sps.csc_matrix((1.0 / gs[flat], (flat, np.arange(len(flat)))), shape=(m, len(flat)))
+                parts.append(self.pointwise(fun, self.point_args, S))
         if len(lay.boundary_rows):
             ids = lay.boundary_rows
             Z, z, P = self.ends
@@ -567,9 +526,16 @@ class ShootingParts:
 
 def add_shooting_rows(rows: ConstraintRows, model: ProblemModel, lay: ShootingLayout, at_guess: dict,
                       use_scale: bool, x_scale: np.ndarray) -> None:
-    """The blocks after the defects: path rows at the boundaries, boundary rows, the time order,
-    the integral rows; each scaled by its own size at the guess (their rows in ``lay``)."""
+    """The blocks after the defects: a DAE's algebraic equations and the path rows at the
+    boundaries, boundary rows, the time order, the integral rows; each scaled by its own size at
+    the guess (their rows in ``lay``)."""
     N = len(lay.path_x)
+    if "algebraic" in at_guess:
+        nz, zero = model.nz, np.zeros(model.nz)
+        gs = (constraint_scale(zero, zero, np.abs(at_guess["algebraic"]).max(axis=1)) if use_scale
+              else np.ones(nz))
+        lay.algebraic_rows = rows.add("algebraic", None, np.zeros(nz * N), np.zeros(nz * N),
+                                      np.tile(gs, N)).reshape(N, nz).T
     lay.path_rows = np.zeros((0, N), int)
     if "path" in at_guess:
         ng = model.n_path

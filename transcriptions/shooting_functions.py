@@ -10,15 +10,23 @@ constraints) obey::
 
     dx/ds = h f(x, u(s), t, p),     dq/ds = h [L(x, u(s), t, p); q(x, u(s), t, p)],   q(0) = 0
 
+and a DAE's algebraic states ``z`` (``model.nz > 0``) the algebraic equations
+``0 = a(x, u(s), t, p, z)`` as well (every function then of ``(x, u, t, p, z)``).
 :func:`interval_function` makes one function of one column ``z`` (:func:`argument_rows`)::
 
-    z = [x_a, u_a, (u_b), p_decision, p_static, v_a, v_b, t_0, t_f, tau_a, tau_b]  ->  [x(1); q(1)]
+    z = [x_a, u_a, (u_b), p_decision, p_static, v_a, v_b, t_0, t_f, tau_a, tau_b, (z_a)]  ->  [x(1); q(1)]
+
+``z_a`` (a DAE's only) is the algebraic states' start, IDAS's guess of the consistent values
+(it computes them from ``x_a`` itself, so ``x(1)`` does not depend on ``z_a``).  The same
+function over a part of an interval is the function at other ``tau_b``, ``u_b`` and ``v_b``
+(a measurement between two boundaries: :mod:`transcriptions.shooting_measurements`).
 
 ``"rk4"``: ``steps`` classical Runge-Kutta steps, an SX function (exact derivatives from the
-NLP's structure, :mod:`transcriptions.structure`); ``"cvodes"`` (BDF, adaptive) and ``"idas"``:
-the SUNDIALS integrators of :func:`casadi.integrator`, MX functions whose derivatives are the
-integrators' forward and adjoint sensitivities.  :func:`sample_function` gives the states at
-interior points ``0 < s_j < 1`` of an interval (the solution's state polynomial).
+NLP's structure, :mod:`transcriptions.structure`); ``"cvodes"`` (BDF, adaptive) for an ODE and
+``"idas"`` for a DAE: the SUNDIALS integrators of :func:`casadi.integrator`, MX functions whose
+derivatives are the integrators' forward and adjoint sensitivities.  :func:`sample_function`
+gives the states (and a DAE's algebraic states) at points ``0 < s_j <= 1`` of an interval
+(the solution's polynomials).
 """
 
 from __future__ import annotations
@@ -62,7 +70,8 @@ def argument_rows(model: ProblemModel, linear: bool) -> dict[str, slice]:
     """Where each part of the interval function's argument ``z`` sits (see the module docstring)."""
     nx, nu = model.nx, model.nu
     sizes = [("x", nx), ("ua", nu), ("ub", nu if linear else 0), ("p", model.np_ + model.n_static),
-             ("va", model.n_varying), ("vb", model.n_varying), ("t0", 1), ("tf", 1), ("ta", 1), ("tb", 1)]
+             ("va", model.n_varying), ("vb", model.n_varying), ("t0", 1), ("tf", 1), ("ta", 1), ("tb", 1),
+             ("za", model.nz)]
     out, at = {}, 0
     for name, size in sizes:
         out[name] = slice(at, at + size)
@@ -72,12 +81,14 @@ def argument_rows(model: ProblemModel, linear: bool) -> dict[str, slice]:
 
 
 def right_hand_side(model: ProblemModel, linear: bool) -> ca.Function:
-    """``(x, w, s) -> (dx/ds, dq/ds)`` with ``w = z[nx:]`` (the interval's parameters)."""
+    """``(x, w, s) -> (dx/ds, dq/ds)`` with ``w = z[nx:]`` (the interval's parameters); a DAE's
+    ``(x, w, s, z) -> (dx/ds, dq/ds, a)`` with ``w`` the rows between ``x`` and ``z_a``."""
     rows = argument_rows(model, linear)
-    nx = model.nx
+    nx, na = model.nx, model.nz
     x = ca.SX.sym("x", nx)
-    w = ca.SX.sym("w", rows["all"].stop - nx)
+    w = ca.SX.sym("w", rows["all"].stop - nx - na)
     s = ca.SX.sym("s")
+    alg = (ca.SX.sym("z", na),) if na else ()
 
     def part(name):
         sl = rows[name]
@@ -91,10 +102,13 @@ def right_hand_side(model: ProblemModel, linear: bool) -> ca.Function:
     t = t0 + (tf - t0) * (ta + 1.0) * 0.5 + h * s
     dq = []
     if model.running_cost is not None:
-        dq.append(h * model.running_cost(x, u, t, p))
+        dq.append(h * model.running_cost(x, u, t, p, *alg))
     if model.integral is not None:
-        dq.append(h * model.integral(x, u, t, p))
-    return ca.Function("shooting_rhs", [x, w, s], [h * model.dynamics(x, u, t, p), ca.vertcat(*dq)])
+        dq.append(h * model.integral(x, u, t, p, *alg))
+    outs = [h * model.dynamics(x, u, t, p, *alg), ca.vertcat(*dq)]
+    if na:
+        outs.append(model.algebraic(x, u, t, p, *alg))
+    return ca.Function("shooting_rhs", [x, w, s, *alg], outs)
 
 
 def rk4(rhs: ca.Function, x, w, span, steps: int, nq: int):
@@ -113,17 +127,29 @@ def rk4(rhs: ca.Function, x, w, span, steps: int, nq: int):
 
 
 def sundials(model: ProblemModel, spec: IntegratorSpec, grid) -> ca.Function:
-    """The CVODES or IDAS integrator of the interval ODE on ``s`` in [0, grid] (a number or the
-    increasing output times)."""
+    """The CVODES integrator of the interval ODE, or IDAS's of the interval DAE, on ``s`` in
+    [0, grid] (a number or the increasing output times)."""
     rhs = right_hand_side(model, spec.linear)
-    x, w, s = (ca.SX.sym(rhs.name_in(i), rhs.sparsity_in(i)) for i in range(3))
-    ode, dq = rhs(x, w, s)
-    dae = {"x": x, "p": w, "t": s, "ode": ode}
+    syms = [ca.SX.sym(rhs.name_in(i), rhs.sparsity_in(i)) for i in range(rhs.n_in())]
+    x, w, s = syms[:3]
+    outs = rhs(*syms)
+    dae = {"x": x, "p": w, "t": s, "ode": outs[0]}
+    dq = outs[1]
     if dq.numel():
         dae["quad"] = dq
+    if model.nz:
+        dae["z"], dae["alg"] = syms[3], outs[2]
     # the quadratures (the running cost, the integrands) take part in the step-size control
     opts = {"abstol": spec.atol, "reltol": spec.rtol, "max_num_steps": 100_000, "quad_err_con": bool(dq.numel())}
     return ca.integrator(f"shooting_{spec.integrator}", spec.integrator, dae, 0.0, grid, opts)
+
+
+def integrator_call(F: ca.Function, model: ProblemModel, z: ca.MX) -> dict:
+    """``F``'s outputs from one interval argument ``z`` (a DAE's ``z_a`` as the algebraic start)."""
+    nx, na = model.nx, model.nz
+    if na:
+        return F(x0=z[:nx], p=z[nx:z.numel() - na], z0=z[z.numel() - na:])
+    return F(x0=z[:nx], p=z[nx:])
 
 
 def interval_function(model: ProblemModel, spec: IntegratorSpec) -> ca.Function:
@@ -136,14 +162,14 @@ def interval_function(model: ProblemModel, spec: IntegratorSpec) -> ca.Function:
         return ca.Function("shooting_interval", [z], [ca.vertcat(x, q)])
     F = sundials(model, spec, 1.0)
     z = ca.MX.sym("z", nz)
-    r = F(x0=z[:nx], p=z[nx:])
+    r = integrator_call(F, model, z)
     return ca.Function("shooting_interval", [z], [ca.vertcat(r["xf"], r["qf"]) if nq else r["xf"]])
 
 
 def sample_function(model: ProblemModel, spec: IntegratorSpec, s: np.ndarray) -> ca.Function:
-    """``z -> X`` (nx x len(s)): the states at the interval's interior points ``0 < s_j < 1``,
-    integrated as the NLP integrates (rk4: ``steps`` steps over [0, s_j]; SUNDIALS: one run with
-    output times)."""
+    """``z -> X`` (nx x len(s)): the states at the interval's points ``0 < s_j <= 1``, integrated
+    as the NLP integrates (rk4: ``steps`` steps over [0, s_j]; SUNDIALS: one run with output
+    times); a DAE's ``z -> [X; Z]`` ((nx + nz) x len(s)), the algebraic states IDAS reaches there."""
     nx, nq = model.nx, quadratures(model)
     nz = argument_rows(model, spec.linear)["all"].stop
     if spec.expandable:
@@ -153,7 +179,8 @@ def sample_function(model: ProblemModel, spec: IntegratorSpec, s: np.ndarray) ->
         return ca.Function("shooting_samples", [z], [ca.horzcat(*cols)])
     F = sundials(model, spec, [float(sj) for sj in s])
     z = ca.MX.sym("z", nz)
-    return ca.Function("shooting_samples", [z], [F(x0=z[:nx], p=z[nx:])["xf"]])
+    r = integrator_call(F, model, z)
+    return ca.Function("shooting_samples", [z], [ca.vertcat(r["xf"], r["zf"]) if model.nz else r["xf"]])
 
 
 def state_jacobian(fun: ca.Function, nx: int) -> ca.Function:

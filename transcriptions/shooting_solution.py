@@ -33,7 +33,8 @@ import numpy as np
 from ocp.parameters import bind_model, recorded_values
 
 from .base import TranscribedProblem, unpack_decision
-from .extraction import multiplier_extras, solution_stats
+from .extraction import algebraic_fields, multiplier_extras, solution_stats
+from .measurements import least_squares_data
 from .nodes import legendre_gauss_lobatto
 
 #: Legendre-Gauss-Lobatto points per interval of the solution's state polynomial (both ends included)
@@ -61,6 +62,11 @@ class ShootingProblem(TranscribedProblem):
 
     parts: Any = None
 
+    def start_point(self, model, guess: dict | None = None):
+        """The start of a re-solve (:meth:`TranscribedProblem.retarget`): the functions' points
+        the boundaries (:class:`transcriptions.multiple_shooting.ShootingStart`)."""
+        return self.transcription.start_point(model, self.layout, guess)
+
     # -- the physical weights --------------------------------------------------------------
     def node_dt(self, t0: float, tf: float) -> np.ndarray:
         """The physical trapezoidal weight of every boundary."""
@@ -86,6 +92,7 @@ class ShootingProblem(TranscribedProblem):
         tr, model, nlp, lay = self.transcription, self.model, self.nlp, self.layout
         xphys = nlp.unscale_x(result.x)
         t0, tf, P, X, U = unpack_decision(model, lay, xphys)
+        Z = np.asarray(xphys[lay.z_index], float) if model.nz else None
         times = t0 + (tf - t0) * (lay.tau + 1.0) * 0.5
         lam_g, lam_x = nlp.unscale_multipliers(result.lam_g, result.lam_x)
         args = self.parts.interval_args.at(np.asarray(result.x, float), nlp.p_value)
@@ -97,13 +104,15 @@ class ShootingProblem(TranscribedProblem):
             state_names=list(model.state_names), control_names=list(model.control_names),
             parameter_names=list(model.parameter_names), state_values=X.T.copy(),
             control_values_colloc=U.T.copy(), colloc_index=lay.colloc.copy(), parameter_values=P.copy(),
-            t0=t0, tf=tf, segments=self.segments(times, X, U, args),
+            t0=t0, tf=tf, segments=self.segments(times, X, U, args, Z),
             x_lo=model.x_lo, x_up=model.x_up, u_lo=model.u_lo, u_up=model.u_up,
+            **algebraic_fields(model, None if Z is None else Z[:, lay.colloc]),
             costate_values=None if costates is None else costates.T.copy(),
             stats=solution_stats(self, result, lay, wall_time), log=result.log,
             multiplier_data=self.multiplier_data(lam_g, lam_x, t0, tf, costates),
         )
         sol.extras.update(multiplier_extras(lay, lam_g, lam_x, self.node_dt(t0, tf)))
+        sol.estimation_data = least_squares_data(self, result)
         errors = self.integration_errors(args, X)
         sol.extras["integration_errors"] = errors
         sol.stats["max_integration_error"] = float(errors.max(initial=0.0))
@@ -113,12 +122,16 @@ class ShootingProblem(TranscribedProblem):
         sol.attach(model)
         return sol
 
-    def segments(self, times: np.ndarray, X: np.ndarray, U: np.ndarray, args: np.ndarray) -> list:
+    def segments(self, times: np.ndarray, X: np.ndarray, U: np.ndarray, args: np.ndarray,
+                 Z: np.ndarray | None = None) -> list:
         """One :class:`ocp.solution.Segment` per interval: the states at its ends and at the
         interior sample points (integrated; the ends alone when the integration fails), the
-        constant or linear control."""
+        constant or linear control; a DAE's (``Z`` (nz, K + 1) at the boundaries) see
+        :meth:`dae_segments`."""
         from ocp.solution import Segment
 
+        if Z is not None:
+            return self.dae_segments(times, X, U, args, Z)
         lay, nx = self.layout, self.model.nx
         s = interior_samples()
         K = lay.intervals
@@ -139,6 +152,41 @@ class ShootingProblem(TranscribedProblem):
                 ct, cv = np.array([0.5 * (a + b)]), U[:, [k]].T.copy()
             out.append(Segment(t_start=a, t_end=b, state_times=a + (b - a) * local, state_values=values,
                                control_times=ct, control_values=cv))
+        return out
+
+    def dae_segments(self, times: np.ndarray, X: np.ndarray, U: np.ndarray, args: np.ndarray,
+                     Z: np.ndarray) -> list:
+        """A DAE's segments: the states as an ODE's, and the algebraic states' polynomial through
+        the interval's start value (the decision variables at the boundary) and the values IDAS
+        reaches at the interior sample points and at the end (the left limit: with constant
+        controls the algebraic states jump at the boundaries with the controls).  A segment's
+        algebraic polynomial lives on its control points (:class:`ocp.solution.Segment`), so
+        here those are the state's support points, with the interval's constant or linear
+        control evaluated there (the same control polynomial).  Without integrated samples
+        (the integration fails) the ends' decision values."""
+        from ocp.solution import Segment
+
+        lay, nx, nz = self.layout, self.model.nx, self.model.nz
+        s = interior_samples()
+        K, ns = lay.intervals, len(s) + 1
+        try:
+            inner = np.asarray(self.parts.samples(args), float).reshape(nx + nz, K, ns)
+            if not np.all(np.isfinite(inner)):
+                raise RuntimeError("samples are not finite")
+            z_end = inner[nx:, :, -1]
+        except RuntimeError:
+            s, inner, z_end = np.zeros(0), np.zeros((nx + nz, K, 1)), Z[:, 1:]
+        local = np.concatenate([[0.0], s, [1.0]])
+        out = []
+        for k in range(K):
+            a, b = float(times[k]), float(times[k + 1])
+            states = np.column_stack([X[:, k], inner[:nx, k, :len(s)], X[:, k + 1]]).T
+            algebraic = np.column_stack([Z[:, k], inner[nx:, k, :len(s)], z_end[:, k]]).T
+            ub = U[:, k + 1] if lay.linear else U[:, k]
+            controls = U[:, k][None, :] + local[:, None] * (ub - U[:, k])[None, :]
+            tt = a + (b - a) * local
+            out.append(Segment(t_start=a, t_end=b, state_times=tt, state_values=states, control_times=tt.copy(),
+                               control_values=controls, algebraic_values=algebraic))
         return out
 
     def integration_errors(self, args: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -179,6 +227,13 @@ class ShootingProblem(TranscribedProblem):
         states = lam_x[lay.x_index] / safe[None, :]
         tau_c = self.control_tau()
         dt_c = self.control_dt(t0, tf)
+        own = {"path_density": path, "state_density": states}
+        algebraic = {}
+        if model.nz:
+            own["algebraic_density"] = lam_g[lay.algebraic_rows] / safe[None, :]
+            own["algebraic_bound_density"] = lam_x[lay.z_index] / safe[None, :]
+            algebraic = {key: interp_rows(tau_c, lay.tau, own[key])
+                         for key in ("algebraic_density", "algebraic_bound_density")}
         return {
             "tau": lay.tau.copy(), "tau_colloc": tau_c, "costates": np.asarray(costates, float).copy(),
             "path_density": None if path is None else interp_rows(tau_c, lay.tau, path),
@@ -190,7 +245,7 @@ class ShootingProblem(TranscribedProblem):
             "t0": float(lam_x[lay.t0_index]) if lay.t0_index is not None else None,
             "tf": float(lam_x[lay.tf_index]) if lay.tf_index is not None else None,
             "parameters": lam_x[lay.p_index].copy() if model.np_ else None,
-            "shooting": {"path_density": path, "state_density": states},
+            **algebraic, "shooting": own,
         }
 
     def initial_multipliers(self, data: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -210,6 +265,8 @@ class ShootingProblem(TranscribedProblem):
                 lam_g[lay.path_rows] = interp_rows(lay.tau, data["tau"], density) * dt_node[None, :]
             elif data.get("path_density") is not None and data["path_density"].shape[0] == lay.path_rows.shape[0]:
                 lam_g[lay.path_rows] = interp_rows(lay.tau, data["tau_colloc"], data["path_density"]) * dt_node[None, :]
+        if model.nz:
+            self.algebraic_multipliers(data, lam_g, lam_x, dt_node)
         for rows, key in ((lay.boundary_rows, "boundary"), (lay.integral_rows, "integral")):
             if rows.size and data.get(key) is not None and len(data[key]) == len(rows):
                 lam_g[rows] = data[key]
@@ -231,3 +288,17 @@ class ShootingProblem(TranscribedProblem):
         lam_g[~np.isfinite(lam_g)] = 0.0
         lam_x[~np.isfinite(lam_x)] = 0.0
         return lam_g, lam_x
+
+    def algebraic_multipliers(self, data: dict[str, Any], lam_g: np.ndarray, lam_x: np.ndarray,
+                              dt_node: np.ndarray) -> None:
+        """The algebraic equations' and the algebraic states' bound multipliers at the boundaries
+        (physical, into ``lam_g``, ``lam_x``) from multiplier data: this transcription's own
+        densities at the boundaries, or another's at its collocation points."""
+        lay, nz = self.layout, self.model.nz
+        own = data.get("shooting") or {}
+        for key, target, index in (("algebraic_density", lam_g, lay.algebraic_rows),
+                                   ("algebraic_bound_density", lam_x, lay.z_index)):
+            if own.get(key) is not None and own[key].shape[0] == nz:
+                target[index] = interp_rows(lay.tau, data["tau"], own[key]) * dt_node[None, :]
+            elif data.get(key) is not None and data[key].shape[0] == nz:
+                target[index] = interp_rows(lay.tau, data["tau_colloc"], data[key]) * dt_node[None, :]
