@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from ..files import atomic_path, write_json_atomic, write_text_atomic
 from .worker import RESULT_FIELDS
 
 CASE_FIELDS = ("id", "problem", "transcription", "solver", "nodes", "intervals", "default_method", "mesh",
@@ -91,24 +92,32 @@ def make_meta(options: dict[str, Any], started: float, finished: float) -> dict[
 def write_json(path: Path, meta: dict, cases: Sequence[dict], skipped: Sequence[dict]) -> None:
     data = {"meta": meta, "cases": list(cases),
             "skipped": [{"id": s["case"]["id"], "reason": s["reason"]} for s in skipped]}
-    path.write_text(json.dumps(data, indent=1, default=str) + "\n")
+    write_json_atomic(path, data, indent=1, default=str)
+
+
+#: the fields a case of a results.json must have (they identify it across runs)
+CASE_KEY_FIELDS = ("problem", "transcription", "solver", "nodes", "intervals")
 
 
 def load_json(path: str | os.PathLike) -> dict:
+    """A bench run's ``results.json``, checked: a mapping with a list ``cases`` of cases that have
+    the fields that identify them (:data:`CASE_KEY_FIELDS`); else :class:`ocp.SolutionFileError`."""
     from ..errors import SolutionFileError
+    from ..files import read_json
 
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SolutionFileError(f"cannot read bench results {str(path)!r}: {exc}") from exc
-    if not isinstance(data, dict) or "cases" not in data:
-        raise SolutionFileError(f"{str(path)!r} is not an `ocp bench` results.json (no 'cases')")
+    data = read_json(path, "bench results file")
+    if not isinstance(data, dict) or not isinstance(data.get("cases"), list):
+        raise SolutionFileError(f"{str(path)!r} is not an `ocp bench` results.json (no list 'cases')")
+    for k, case in enumerate(data["cases"]):
+        missing = [f for f in CASE_KEY_FIELDS if not isinstance(case, dict) or f not in case]
+        if missing:
+            raise SolutionFileError(f"{str(path)!r}: case {k} is not a bench case (no {', '.join(missing)})")
     return data
 
 
 def write_csv(path: Path, cases: Sequence[dict]) -> None:
     cols = list(CASE_FIELDS) + list(RESULT_FIELDS) + list(EXTRA_FIELDS)
-    with open(path, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for c in cases:
@@ -269,7 +278,7 @@ def write_markdown(path: Path, meta: dict, cases: Sequence[dict], skipped: Seque
         lines += ["## skipped combinations", ""]
         lines += [f"- `{s['case']['id']}`: {s['reason']}" for s in skipped]
         lines.append("")
-    path.write_text("\n".join(lines) + "\n")
+    write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 def write_figures(out: Path, cases: Sequence[dict]) -> list[str]:
@@ -334,7 +343,8 @@ def write_figures(out: Path, cases: Sequence[dict]) -> list[str]:
         fig.tight_layout()
         if drew:
             p = out / fname
-            fig.savefig(p, dpi=110)
+            with atomic_path(p) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
             files.append(str(p))
         plt.close(fig)
     return files
@@ -342,11 +352,11 @@ def write_figures(out: Path, cases: Sequence[dict]) -> list[str]:
 
 def write_all(out: str | os.PathLike, meta: dict, cases: Sequence[dict], skipped: Sequence[dict],
               figures: bool = True) -> dict[str, str]:
-    """Write every output into ``out``; returns name -> path."""
+    """Write every output into ``out``, each atomically, ``results.json`` last (it marks the run
+    finished, :mod:`ocp.bench.journal`); returns name -> path."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     paths = {"json": d / "results.json", "csv": d / "results.csv", "markdown": d / "report.md"}
-    write_json(paths["json"], meta, cases, skipped)
     write_csv(paths["csv"], cases)
     figs = write_figures(d, cases) if figures else []
     if figures:
@@ -355,6 +365,7 @@ def write_all(out: str | os.PathLike, meta: dict, cases: Sequence[dict], skipped
         drawn = draw_profiles(cases, str(d / "performance_profiles.png"))
         figs += [drawn] if drawn else []
     write_markdown(paths["markdown"], meta, cases, skipped, figs)
+    write_json(paths["json"], meta, cases, skipped)       # last: a folder with results.json holds a finished run
     res = {k: str(v) for k, v in paths.items()}
     for f in figs:
         res[Path(f).stem] = f
