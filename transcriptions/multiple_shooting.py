@@ -92,7 +92,8 @@ class MultipleShooting:
       at its ends (continuous);
     * ``rtol``, ``atol``: the SUNDIALS integrators' tolerances (default 1e-10);
     * ``scale``: automatic scaling (:mod:`ocp.scaling`); ``structured``: exact derivatives from
-      the NLP's structure with ``"rk4"`` (else CasADi's AD).
+      the NLP's structure with ``"rk4"`` (SX) and ``"idas"`` (each interval's IDAS sensitivities,
+      assembled per interval); else, and with ``"cvodes"``, CasADi's AD of the NLP's graph.
 
     Parameters
     ----------
@@ -246,7 +247,7 @@ class MultipleShooting:
         f_struct, g_struct = parts.structures(rows, fs, scales.tf)
         V, P = ca.MX.sym("v", lay.n), ca.MX.sym("p", len(p_value))
         derivatives = None
-        if spec.expandable and bool(self.options["structured"]):
+        if (spec.expandable or model.nz) and bool(self.options["structured"]):
             derivatives = functools.partial(structure_functions, f_struct, g_struct, V, P)
         lbg, ubg = rows.bounds()
         nlp = NLP(x=V, f=f_struct.values(V, P), g=g_struct.values(V, P),

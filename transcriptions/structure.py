@@ -52,7 +52,8 @@ class Pointwise:
     ``Z v + P p + z`` (column-stacked; ``P`` None: no parameter enters); ``S`` (rows x ny*N)
     takes the stacked values into rows.  ``expand=False``: ``phi`` is evaluated as it is
     (CasADi's map of it, for a function that has no SX form, such as one that calls a SUNDIALS
-    integrator); only :meth:`values` is available then, the derivatives need the SX form.
+    integrator), and its point derivatives are MX functions of one point (CasADi's AD of ``phi``:
+    a SUNDIALS integrator's sensitivities), mapped the same way.
     """
 
     phi: ca.Function
@@ -74,17 +75,25 @@ class Pointwise:
 
     @cached_property
     def value_jac(self) -> ca.Function:
-        """phi and dphi/dz at one point (SX), in one function (the shared subexpressions once)."""
-        zs = ca.SX.sym("z", self.nz)
+        """phi and dphi/dz at one point (SX; MX unexpanded), in one function (the shared
+        subexpressions once)."""
+        zs = self.symbol("z", self.nz)
         y = self.phi(zs)
         return ca.Function(f"{self.phi.name()}_vjac", [zs], [y, ca.jacobian(y, zs)])
 
     @cached_property
     def hess(self) -> ca.Function:
-        """d2 (w^T phi)/dz2 at one point (SX)."""
-        zs = ca.SX.sym("z", self.nz)
-        w = ca.SX.sym("w", self.ny)
+        """d2 (w^T phi)/dz2 at one point (SX; MX unexpanded)."""
+        zs, w = self.symbol("z", self.nz), self.symbol("w", self.ny)
         return ca.Function(f"{self.phi.name()}_hess", [zs, w], [ca.hessian(ca.dot(w, self.phi(zs)), zs)[0]])
+
+    def symbol(self, name: str, size: int):
+        """A symbol of a point function: SX, or MX for a ``phi`` that is not expanded."""
+        return (ca.SX if self.expand else ca.MX).sym(name, size)
+
+    def point_map(self, fn: ca.Function) -> ca.Function:
+        """``fn`` of one point over the ``N`` points (expanded in chunks, or CasADi's map)."""
+        return mapped(fn, self.N) if self.expand else fn.map(self.N)
 
     def args(self, v: ca.MX, p: ca.MX) -> ca.MX:
         """The points' arguments, nz x N."""
@@ -95,15 +104,15 @@ class Pointwise:
 
     @cached_property
     def _phi_map(self) -> ca.Function:
-        return mapped(self.phi, self.N) if self.expand else self.phi.map(self.N)
+        return self.point_map(self.phi)
 
     @cached_property
     def _hess_map(self) -> ca.Function:
-        return mapped(self.hess, self.N)
+        return self.point_map(self.hess)
 
     @cached_property
     def _value_jac_map(self) -> ca.Function:
-        return mapped(self.value_jac, self.N)
+        return self.point_map(self.value_jac)
 
     def value_and_jac_nonzeros(self, v: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX]:
         """The rows' values (like :meth:`values`) and the stacked nonzeros of the mapped dphi/dz
