@@ -37,16 +37,17 @@ def shoot(problem, intervals, options=None, **kw):
 # -- algebraic states -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def pendulum_ms():
-    return shoot(CartesianPendulum(), 20, {"integrator": "idas"})
+    return shoot(CartesianPendulum(), 20, {"integrator": "idas", "controls": "linear"})
 
 
 def test_the_pendulum_dae_on_idas_is_its_angle_odes_optimum(pendulum_ms):
-    # measured (20 constant controls): DAE 36.98..., angle ODE on cvodes the same to 1e-9
-    angle = shoot(PendulumAngle(), 20, {"integrator": "cvodes"})
+    # measured (20 intervals, linear controls): DAE on IDAS 36.64218320278809 (25 iterations), the
+    # angle ODE on CVODES 36.642183226246274 (7): equal to 6.4e-10; both 5.17e-5 above J* (the
+    # optimum over piecewise linear forces; 80 intervals: see docs/multiple-shooting.md)
+    angle = shoot(PendulumAngle(), 20, {"integrator": "cvodes", "controls": "linear"})
     assert pendulum_ms.status == "optimal" and angle.status == "optimal"
     assert pendulum_ms.objective == pytest.approx(angle.objective, rel=1e-8)
-    # constant controls: the optimum over piecewise constant forces, above J*, O(h^2)
-    assert 0 < (pendulum_ms.objective - OPTIMUM) / OPTIMUM < 3e-2
+    assert 0 < (pendulum_ms.objective - OPTIMUM) / OPTIMUM < 1e-4
 
 
 def test_the_pendulum_solution_holds_the_tension(pendulum_ms):
@@ -54,20 +55,36 @@ def test_the_pendulum_solution_holds_the_tension(pendulum_ms):
     lam = sol.algebraics["lam"]
     assert lam.shape == sol.t.shape and np.all(np.isfinite(lam))
     x, y, vx, vy = (sol.states[n] for n in ("x", "y", "vx", "vy"))
-    # the algebraic equation at the boundaries (the NLP's constraint there)
-    b = sol.colloc_index
+    # the algebraic equation at the boundaries and at IDAS's samples between them
     residual = vx ** 2 + vy ** 2 - lam * (x ** 2 + y ** 2) - 9.81 * y
     assert np.abs(residual).max() < 1e-6
     v = sol.verification
     assert "IDAS" in v["propagation_method"] and v["invariant_propagated"] < 1e-6
-    assert v["algebraic_residual"] < 1e-4
-    assert len(b) == 20
+    # between the samples the polynomials interpolate (measured 6.2e-4)
+    assert 0 < v["algebraic_residual"] < 1e-3
+    assert "algebraics" in sol.as_guess()
 
 
 def test_rk4_and_cvodes_refuse_a_dae_before_solving():
     for integrator in ("rk4", "cvodes"):
         with pytest.raises(ocp.MethodOptionError, match=r"cartesian-pendulum.*idas.*collocation"):
             shoot(CartesianPendulum(), 10, {"integrator": integrator}, solver=Tripwire())
+
+
+def test_a_mission_with_a_dae_phase_on_shooting_and_one_on_collocation():
+    from ocp.multiphase.split import split
+
+    sol = ocp.solve(split(CartesianPendulum(), at=[0.5]), transcription={"p0": MS, "p1": "lgr"},
+                    intervals={"p0": 10, "p1": 4}, nodes={"p1": 10},
+                    transcription_options={"p0": {"integrator": "idas", "controls": "linear"}})
+    # measured 36.64188898570195 (27 iterations): 4.4e-5 above J*, the shooting phase's linear forces
+    assert sol.status == "optimal"
+    assert 0 < (sol.objective - OPTIMUM) / OPTIMUM < 1e-4
+    assert sol.phases["p0"].transcription == MS and sol.phases["p1"].transcription == "lgr"
+    for name in ("p0", "p1"):
+        phase = sol.phases[name]
+        assert phase.algebraics["lam"].shape == phase.t.shape and np.all(np.isfinite(phase.algebraics["lam"]))
+        assert "IDAS" in sol.verification["phases"][name]["propagation_method"]
 
 
 # -- measurements ------------------------------------------------------------------------------

@@ -483,7 +483,12 @@ class ShootingParts:
         if model.running_cost is not None:
             S = sps.csc_matrix((np.full(K, 1.0 / fs), (np.zeros(K, int), ny * np.arange(K) + model.nx)),
                                shape=(1, ny * K))
-            parts.append(self.pointwise(self.interval, self.interval_args, S, self.spec.expandable))
+            if model.nz:
+                Z, z, P = self.interval_args.matrices()
+                shift = np.concatenate([np.ones(model.nx), np.zeros(ny - model.nx)])
+                parts.append(ShiftedSeedPointwise(self.interval, K, Z, z, S, P, expand=False, shift=shift))
+            else:
+                parts.append(self.pointwise(self.interval, self.interval_args, S, self.spec.expandable))
         if model.terminal_cost is not None:
             Z, z, P = self.ends
             parts.append(Pointwise(ends_function(model, "terminal_cost", model.terminal_cost), 1, Z, z,
@@ -523,6 +528,25 @@ class ShootingParts:
             cr += [int(r), int(r)]; cc += [lay.tf_index, lay.t0_index]
             cv += [self.x_scale[lay.tf_index] / gs[r], -self.x_scale[lay.t0_index] / gs[r]]
         return Structure(lay.n, sps.csc_matrix((cv, (cr, cc)), shape=(m, lay.n)), np.zeros(m), parts)
+
+
+@dataclass
+class ShiftedSeedPointwise(Pointwise):
+    """A :class:`~transcriptions.structure.Pointwise` of an IDAS interval function whose second
+    derivatives are ``H(w) = H(w + e) - H(e)`` (``H(w)`` of ``w^T phi`` linear in ``w``, ``e``
+    the fixed seed ``shift``): IDAS's second-order adjoint from a seed on the quadratures alone
+    (the objective's: zero on the states) takes thousands of steps per interval or fails to start;
+    with a seed on the states as well it takes its usual few."""
+
+    shift: np.ndarray | None = None
+
+    @functools.cached_property
+    def hess(self) -> ca.Function:
+        zs, w = self.symbol("z", self.nz), self.symbol("w", self.ny)
+        e = ca.DM(self.shift)
+        y = self.phi(zs)
+        H = ca.hessian(ca.dot(w + e, y), zs)[0] - ca.hessian(ca.dot(e, y), zs)[0]
+        return ca.Function(f"{self.phi.name()}_hess", [zs, w], [H])
 
 
 def add_shooting_rows(rows: ConstraintRows, model: ProblemModel, lay: ShootingLayout, at_guess: dict,
