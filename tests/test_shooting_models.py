@@ -100,6 +100,23 @@ def test_a_line_fit_on_shooting_gives_the_closed_form(options):
     assert est.residuals[0] == pytest.approx(r, rel=1e-7, abs=1e-9)
 
 
+def test_values_from_a_parameter_are_refitted_by_a_prepared_shooting_plan():
+    class FromParameter(Line):
+        parameters = [ocp.Variable("a"), ocp.Variable("b"), ocp.Parameter("data", Y_LINE, shape=(len(T_LINE),))]
+        measurements = [ocp.Measurement(t=T_LINE, values="data", output="x", sigma=S_LINE)]
+
+    plan = ocp.prepare(FromParameter(), transcription=MS, intervals=4)
+    first = plan.solve()
+    other = Y_LINE[::-1].copy()
+    second = plan.solve(parameters={"data": other})
+    for sol, data in ((first, Y_LINE), (second, other)):
+        theta, cov, _, _ = line_fit(T_LINE, data, S_LINE)
+        est = sol.estimate()
+        assert [est["a"].value, est["b"].value] == pytest.approx(theta, rel=1e-8)
+        assert est["b"].standard_error == pytest.approx(np.sqrt(cov[1, 1]), rel=1e-7)
+    assert second.stats["prepared_solve"]
+
+
 @pytest.mark.parametrize("name, optimum, intervals, options, tolerance", [
     ("alpha-pinene", PINENE_J, 10, {"integrator": "cvodes"}, 1e-8),
     ("alpha-pinene", PINENE_J, 20, {"steps": 4}, 1e-5),
