@@ -145,5 +145,6 @@ def test_2d_tables_on_shooting_give_the_formulas_optimum(method, options):
     assert formula.success and table.success
     assert table.objective == pytest.approx(formula.objective, rel=1e-9)
     assert table.extras["lam_path"].max() > 0           # the limit is active somewhere: the table is read
+    # measured against LG 5 x 4: rk4 +6.8e-10, cvodes -1.2e-8 (the path limit held at the boundaries only)
     collocation = ocp.solve(Pushed(method), nodes=5, intervals=4)
-    assert table.objective == pytest.approx(collocation.objective, rel=1e-4)
+    assert table.objective == pytest.approx(collocation.objective, rel=5e-8)
