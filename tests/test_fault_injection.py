@@ -41,6 +41,7 @@ SIGNALLED_CLI = textwrap.dedent("""
     sys.path[:0] = [{repo!r}, {tests!r}]
     import ocp.refinement as R, solvers.ipopt as I
     sig, where, at = getattr(signal, sys.argv[1]), sys.argv[2], int(sys.argv[3])
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal (a background job inherits SIGINT ignored)
     mesh = [0]
     logged = R.log_iteration
     def hooked(h):
@@ -61,7 +62,8 @@ SIGNALLED_CLI = textwrap.dedent("""
 
 # `ocp bench` with the bench test problems registered (bench-lq, bench-sleep, ...)
 BENCH_CLI = textwrap.dedent("""
-    import sys
+    import signal, sys
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal (a background job inherits SIGINT ignored)
     sys.path[:0] = [{repo!r}, {tests!r}]
     import _bench_problems
     _bench_problems.register_all()
