@@ -128,6 +128,13 @@ class Scheme:
         assert self.A.shape[1] == n_p and self.B.shape == (self.A.shape[0], n_c)
         assert self.weights.shape == (n_c,)
 
+    def read_only(self) -> "Scheme":
+        """This scheme with its arrays marked read-only, so that one instance can be shared (the
+        schemes of a transcription are cached by degree: a mesh asks for each many times)."""
+        for array in (self.points, self.control, self.A, self.B, self.weights, self.state_interp):
+            array.setflags(write=False)
+        return self
+
 
 @dataclass
 class Layout:

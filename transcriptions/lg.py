@@ -21,6 +21,8 @@ collocation defects, ``nu_F`` of the quadrature row, signs as in
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .base import Layout, Scheme, Transcription
@@ -28,6 +30,7 @@ from .costates import collocation_costates
 from .nodes import differentiation_matrix_at, legendre_gauss
 
 
+@lru_cache(maxsize=None)
 def lg_scheme(n: int) -> Scheme:
     """The Gauss pseudospectral scheme with ``n`` LG points on one interval."""
     x, w = legendre_gauss(n)
@@ -40,7 +43,7 @@ def lg_scheme(n: int) -> Scheme:
     points = np.concatenate([support, [1.0]])
     control = np.r_[False, np.ones(n, bool), False]
     interp = np.r_[np.ones(n + 1, bool), False]
-    return Scheme(points, control, A, B, w, interp)
+    return Scheme(points, control, A, B, w, interp).read_only()
 
 
 class LG(Transcription):

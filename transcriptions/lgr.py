@@ -19,6 +19,8 @@ at the non-collocated end (signs as in :mod:`transcriptions.costates`).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .base import Layout, Scheme, Transcription
@@ -26,6 +28,7 @@ from .costates import collocation_costates
 from .nodes import differentiation_matrix_at, legendre_gauss_radau
 
 
+@lru_cache(maxsize=None)
 def lgr_scheme(n: int) -> Scheme:
     """The Radau pseudospectral scheme with ``n`` LGR points on one interval."""
     x, w = legendre_gauss_radau(n)
@@ -34,7 +37,7 @@ def lgr_scheme(n: int) -> Scheme:
     B = np.eye(n)
     control = np.r_[np.ones(n, bool), False]
     interp = np.ones(n + 1, bool)
-    return Scheme(points, control, A, B, w, interp)
+    return Scheme(points, control, A, B, w, interp).read_only()
 
 
 class LGR(Transcription):
