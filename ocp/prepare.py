@@ -21,7 +21,12 @@ which calls ``backend.solve`` and reuses the NLP's cached derivative functions.
 
 With ``guess=sol`` from this plan (or any other solution) the re-solve starts from that
 solution and, with ``warm_start`` (default True), from its multipliers: on the plan's own
-mesh they are moved exactly.
+mesh they are moved exactly.  Such a re-plan runs with the backend's re-plan options
+(``backend.replan_options()``, :attr:`PreparedProblem.replan_backend`) except those the caller
+set: IPOPT's monotone barrier rule from ``mu_init`` 1e-4 with warm-start pushes 1e-3, where its
+warm-start mode otherwise (mesh refinement, grid sequencing) starts at ``mu_init`` 1e-6 with pushes
+1e-9.  A solve from the problem's guess, or from a solution's trajectory alone, uses the plan's
+backend as configured.
 
 A multi-phase plan takes ``initial``, ``final`` and ``guess`` as dicts by phase name
 (``plan.solve(initial={"boost": {"h": 0.0}})``) and ``parameters`` by phase or by name, as
@@ -36,6 +41,7 @@ import time
 from typing import Any, Callable, Mapping, Sequence
 
 from . import pipeline, plugins
+from .refinement import explicit_options
 from .errors import MethodOptionError, ProblemDefinitionError
 from .guess import node_guess, resolve_guess
 from .model import fixed_values
@@ -62,6 +68,11 @@ class PreparedProblem:
         declared values); a mission's by phase name.
     transcription, backend
         The configured transcription (a mission's: a dict by phase) and backend.
+    replan_backend
+        The backend of a re-plan warm-started from a solution's multipliers (:func:`replan_backend`):
+        ``backend`` with the re-plan options it declares that the caller did not set.
+    replan_options : dict
+        Those options (empty: re-plans run on ``backend``).
     prepare_time_s : float
         Wall time of :func:`prepare` (validation, transcription, the backend's preparation).
     solves : int
@@ -75,6 +86,9 @@ class PreparedProblem:
         self.backend = backend
         self.session = session
         self.warm_start = bool(warm_start)
+        self.replan_backend = replan_backend(backend)
+        self.replan_options = replan_options_applied(backend)
+        self.replan_session = session if self.replan_backend is backend else None   # built at the first re-plan
         self.mission = request.is_mission
         self.values = {n: {"initial": dict(p.initial or {}), "final": dict(p.final or {}),
                            "parameters": dict(request.parameters.get(n) or {})}
@@ -162,9 +176,11 @@ class PreparedProblem:
             transcribed[name] = new
         composed = self.built.composed.with_blocks(transcribed) if self.mission else None
         built = dataclasses.replace(self.built, transcribed=transcribed, composed=composed)
-        result = pipeline.run(self.backend, built.nlp, progress, self.session)
-        sol = pipeline.solution(built, result, self.backend, time.perf_counter() - t_start)
-        sol.stats.update({"prepared_solve": True, "prepare_time_s": self.prepare_time_s, "warm_start": warm})
+        backend, session = self._replan_pair() if warm else (self.backend, self.session)
+        result = pipeline.run(backend, built.nlp, progress, session)
+        sol = pipeline.solution(built, result, backend, time.perf_counter() - t_start)
+        sol.stats.update({"prepared_solve": True, "prepare_time_s": self.prepare_time_s, "warm_start": warm,
+                          "replan_options": dict(self.replan_options) if warm else {}})
         for name, values in updates.items():
             self.values[name] = values
         self.solves += 1
@@ -172,6 +188,13 @@ class PreparedProblem:
             verify_counted(sol)
         warn_if_stalled([tp.model for tp in transcribed.values()], sol)
         return sol
+
+    def _replan_pair(self):
+        """The backend and prepared session of a re-plan warm-started from multipliers (the session
+        is prepared at the first such re-plan, on the plan's NLP)."""
+        if self.replan_session is None:
+            self.replan_session = plugins.prepare_backend(self.replan_backend, self.built.nlp)
+        return self.replan_backend, self.replan_session
 
     def _updates(self, initial, final, parameters) -> dict[str, dict]:
         """Each phase's values for the next solve: the previous ones with the given changes."""
@@ -241,6 +264,22 @@ class PreparedProblem:
                 f"m={self.nlp.m}, solves={self.solves})")
 
 
+def replan_options_applied(backend: Any) -> dict[str, Any]:
+    """The options ``backend`` declares for a re-plan warm-started from a solution's multipliers
+    (``backend.replan_options()``, :meth:`solvers.base.Backend.replan_options`) that the caller
+    did not set (:attr:`solvers.base.Backend.explicit_options`); a backend without the method: none."""
+    declared = getattr(backend, "replan_options", None)
+    options = dict(declared()) if callable(declared) else {}
+    given = explicit_options(backend)
+    return {k: v for k, v in options.items() if k not in given}
+
+
+def replan_backend(backend: Any) -> Any:
+    """``backend`` with :func:`replan_options_applied` added (``backend`` itself when there are none)."""
+    extra = replan_options_applied(backend)
+    return plugins.with_options(backend, extra) if extra else backend
+
+
 def prepare(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
             solver: Any = None, intervals: int | None = None, mesh: Sequence[float] | None = None,
             options: dict | None = None, transcription_options: dict | None = None,
@@ -253,7 +292,8 @@ def prepare(problem: Any, transcription: Any = None, nodes: int | Sequence[int] 
     refinement: a prepared problem keeps one mesh).  ``guess`` is the start of the
     transcription (it sets the automatic scaling, which every re-solve keeps).
     ``warm_start`` (default True): re-solves from a solution start from its multipliers
-    too (IPOPT runs in its warm-start mode then).
+    too (IPOPT runs in its warm-start mode then, with the backend's re-plan options that the
+    caller did not set: :meth:`solvers.base.Backend.replan_options`).
 
     Returns
     -------

@@ -171,6 +171,13 @@ class Backend:
         caller did not set); default none."""
         return {}
 
+    def replan_options(self) -> dict[str, Any]:
+        """Options of a prepared re-plan warm-started from a previous solution and its
+        multipliers (``plan.solve(guess=sol)`` of :func:`ocp.prepare`): the plan solves such a
+        re-plan with those of them the caller did not set (:attr:`explicit_options`); cold solves,
+        mesh refinement and grid sequencing never see them; default none."""
+        return {}
+
     def solve(self, nlp: NLP, progress: ProgressCallback | None = None) -> NLPResult:
         """Solve ``nlp``; never raise for a solver failure (return a status instead)."""
         raise NotImplementedError(f"backend {self.name!r} must implement solve(nlp, progress)")
