@@ -23,10 +23,10 @@ With ``guess=sol`` from this plan (or any other solution) the re-solve starts fr
 solution and, with ``warm_start`` (default True), from its multipliers: on the plan's own
 mesh they are moved exactly.  Such a re-plan runs with the backend's re-plan options
 (``backend.replan_options()``, :attr:`PreparedProblem.replan_backend`) except those the caller
-set: IPOPT's monotone barrier rule from ``mu_init`` 1e-4 with warm-start pushes 1e-3, where its
-warm-start mode otherwise (mesh refinement, grid sequencing) starts at ``mu_init`` 1e-6 with pushes
-1e-9.  A solve from the problem's guess, or from a solution's trajectory alone, uses the plan's
-backend as configured.
+set: IPOPT moves the primal point 1e-2 inside its bounds (``warm_start_bound_push`` and
+``_frac``), where its warm-start mode otherwise (mesh refinement, grid sequencing) keeps it at 1e-9.
+A solve from the problem's guess, or from a solution's trajectory alone, uses the plan's backend
+as configured.
 
 A multi-phase plan takes ``initial``, ``final`` and ``guess`` as dicts by phase name
 (``plan.solve(initial={"boost": {"h": 0.0}})``) and ``parameters`` by phase or by name, as

@@ -78,18 +78,14 @@ CONTINUE_MU_MIN = IPOPT_MU_MIN
 #: interior already and its multipliers belong to the barrier parameter it carries.
 CONTINUE_PUSH = 1e-9
 
-#: IPOPT's warm-start pushes and fractions (the barrier rule's switch sets them all; a re-plan too)
-WARM_START_PUSHES = ("warm_start_bound_push", "warm_start_mult_bound_push", "warm_start_slack_bound_push",
-                     "warm_start_bound_frac", "warm_start_slack_bound_frac")
-
-#: A prepared re-plan from a previous solution and its multipliers (:meth:`Ipopt.replan_options`):
-#: the monotone barrier rule from ``mu_init`` 1e-4, every warm-start push and fraction 1e-3 (the
-#: iterate is moved off its old bounds' complementarity).  Measured (docs/benchmarks.md, "Prepared
-#: re-solves (replanning)", ``benchmarks/warm_start_settings.py``): 8 moved quadrotor targets take
-#: 352 / 350 IPOPT iterations at LG 30 x 1 / 20 x 2, against 471 / 453 cold and 666 / 888 in the
-#: warm-start mode of mesh refinement (``mu_init`` 1e-6, pushes 1e-9, the adaptive rule).
-REPLAN_MU_INIT = 1e-4
-REPLAN_PUSH = 1e-3
+#: IPOPT's ``warm_start_bound_push`` and ``warm_start_bound_frac`` of a prepared re-plan from a
+#: previous solution and its multipliers (:meth:`Ipopt.replan_options`): the primal point is moved
+#: this far inside its bounds (the warm-start mode of mesh refinement and grid sequencing keeps it
+#: at 1e-9, where the old solution's active bounds pin it).  Measured (docs/benchmarks.md, "Prepared
+#: re-solves (replanning)"): 8 moved quadrotor targets take 298 / 326 IPOPT iterations at LG 30 x 1 /
+#: 20 x 2 (cold 471 / 453; with 1e-9: 666 / 888; 1e-3, IPOPT's default: 361 / 351), the
+#: brachistochrone's 8 moved end points 23 (1e-9: 22), the 5 parameter re-solves 144 (1e-9: 175).
+REPLAN_BOUND_PUSH = 1e-2
 
 #: Options IPOPT accepts that its documentation does not list (``sb``: no banner).
 UNDOCUMENTED_OPTIONS = {"sb": ("string", ("yes", "no"))}
@@ -546,16 +542,20 @@ class Ipopt(Backend):
         o.update({"mu_strategy": "monotone", "mu_init": max(float(mu), CONTINUE_MU_MIN),
                   "max_iter": int(iterations_left),
                   "warm_start_init_point": "yes"})
-        o.update({k: CONTINUE_PUSH for k in WARM_START_PUSHES})
+        o.update({k: CONTINUE_PUSH for k in ("warm_start_bound_push", "warm_start_mult_bound_push",
+                                             "warm_start_slack_bound_push", "warm_start_bound_frac",
+                                             "warm_start_slack_bound_frac")})
         if time_left is not None:
             o["max_wall_time"] = max(float(time_left), 1e-3)
         return o
 
     def replan_options(self) -> dict[str, Any]:
         """A prepared re-plan's IPOPT settings (warm from a previous solution and its multipliers):
-        the monotone barrier rule from ``mu_init`` :data:`REPLAN_MU_INIT`, the warm-start pushes
-        and fractions :data:`REPLAN_PUSH` (the plan applies those the caller did not set)."""
-        return {"mu_strategy": "monotone", "mu_init": REPLAN_MU_INIT, **{k: REPLAN_PUSH for k in WARM_START_PUSHES}}
+        the primal point pushed :data:`REPLAN_BOUND_PUSH` inside its bounds
+        (``warm_start_bound_push`` and ``warm_start_bound_frac``); the barrier rule, ``mu_init`` and
+        the multipliers' push stay those of the warm-start mode (the plan applies what the caller
+        did not set)."""
+        return {"warm_start_bound_push": REPLAN_BOUND_PUSH, "warm_start_bound_frac": REPLAN_BOUND_PUSH}
 
     def mesh_loop_options(self, tolerance: float) -> dict[str, Any]:
         """A mesh refinement's IPOPT settings: MUMPS' QAMD ordering and pivot tolerance
