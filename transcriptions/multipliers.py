@@ -164,6 +164,14 @@ def initial_multipliers(tp, data: dict[str, Any]) -> tuple[np.ndarray, np.ndarra
             and data["algebraic_bound_density"].shape[0] == model.nz:
         lam_x[lay.z_index] = _interp_rows(tau_c, data["tau_colloc"], data["algebraic_bound_density"]) * dt_w[None, :]
     lam_x[lay.x_index[:, lay.colloc]] = _interp_rows(tau_c, data["tau_colloc"], data["state_density"]) * dt_w[None, :]
+    return with_end_multipliers(lam_g, lam_x, lay, model, nlp, data)
+
+
+def with_end_multipliers(lam_g: np.ndarray, lam_x: np.ndarray, lay: Any, model: Any, nlp: Any,
+                         data: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """``lam_g``, ``lam_x`` (physical) with the bound multipliers of the end states, the free
+    times and the decision parameters of ``data`` placed in ``lam_x``, both scaled as the NLP's
+    (the inverse of ``NLP.unscale_multipliers``), entries that are not finite set to 0."""
     lam_x[lay.x_index[:, 0]] = data["x_initial"]
     lam_x[lay.x_index[:, -1]] = data["x_final"]
     if lay.t0_index is not None and data.get("t0") is not None:
@@ -172,7 +180,6 @@ def initial_multipliers(tp, data: dict[str, Any]) -> tuple[np.ndarray, np.ndarra
         lam_x[lay.tf_index] = data["tf"]
     if model.np_ and data.get("parameters") is not None:
         lam_x[lay.p_index] = data["parameters"]
-    # physical -> scaled (inverse of NLP.unscale_multipliers)
     lam_g = lam_g * nlp.g_scale / nlp.f_scale
     lam_x = lam_x * nlp.x_scale / nlp.f_scale
     lam_g[~np.isfinite(lam_g)] = 0.0

@@ -35,6 +35,7 @@ from ocp.parameters import bind_model, recorded_values
 from .base import TranscribedProblem, unpack_decision
 from .extraction import algebraic_fields, multiplier_extras, solution_stats
 from .measurements import least_squares_data
+from .multipliers import with_end_multipliers
 from .nodes import legendre_gauss_lobatto
 
 #: Legendre-Gauss-Lobatto points per interval of the solution's state polynomial (both ends included)
@@ -277,17 +278,7 @@ class ShootingProblem(TranscribedProblem):
             lam_x[lay.x_index] = interp_rows(lay.tau, data["tau"], own["state_density"]) * dt_node[None, :]
         elif data.get("state_density") is not None:
             lam_x[lay.x_index] = interp_rows(lay.tau, data["tau_colloc"], data["state_density"]) * dt_node[None, :]
-        lam_x[lay.x_index[:, 0]], lam_x[lay.x_index[:, -1]] = data["x_initial"], data["x_final"]
-        for index, key in ((lay.t0_index, "t0"), (lay.tf_index, "tf")):
-            if index is not None and data.get(key) is not None:
-                lam_x[index] = data[key]
-        if model.np_ and data.get("parameters") is not None:
-            lam_x[lay.p_index] = data["parameters"]
-        lam_g = lam_g * nlp.g_scale / nlp.f_scale
-        lam_x = lam_x * nlp.x_scale / nlp.f_scale
-        lam_g[~np.isfinite(lam_g)] = 0.0
-        lam_x[~np.isfinite(lam_x)] = 0.0
-        return lam_g, lam_x
+        return with_end_multipliers(lam_g, lam_x, lay, model, nlp, data)
 
     def algebraic_multipliers(self, data: dict[str, Any], lam_g: np.ndarray, lam_x: np.ndarray,
                               dt_node: np.ndarray) -> None:
