@@ -11,6 +11,7 @@ from .errors import (
     AlgebraicIndexError,
     AlgebraicWarning,
     BoundsError,
+    CompiledDerivativesWarning,
     EvaluationError,
     LinearTableWarning,
     MethodOptionError,
@@ -53,7 +54,7 @@ __all__ = [
     "OcpError", "ProblemDefinitionError", "BoundsError", "UnreachableTargetError",
     "EvaluationError", "MethodOptionError", "UnknownNameError", "PluginError", "SolverError",
     "SolutionFileError", "SensitivityError", "SensitivityWarning", "OcpWarning", "UnknownOptionWarning", "PluginWarning",
-    "LinearTableWarning",
+    "LinearTableWarning", "CompiledDerivativesWarning",
     "AlgebraicIndexError", "AlgebraicWarning",
     "MultiPhaseProblem", "Link", "MultiPhaseSolution", "compile_mission",
 ]

@@ -148,3 +148,9 @@ class LinearTableWarning(OcpWarning):
     and the solve ended badly or took many iterations: the table's kinks make the NLP's derivatives
     discontinuous, which stalls Newton-type solvers; a ``"bspline"`` table of the same data is
     smooth (:mod:`ocp.tables`)."""
+
+
+class CompiledDerivativesWarning(OcpWarning):
+    """The NLP's functions could not be compiled to C (IPOPT's option ``compiled``, see
+    :mod:`solvers.compiled`): the compiler failed or its library could not be loaded.  The solve
+    runs with the uncompiled functions; ``sol.stats["compiled_derivatives"]`` says why."""

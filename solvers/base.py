@@ -47,15 +47,17 @@ def python_scalar(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
-def check_option_kind(backend: str, key: str, value: Any, default: Any) -> None:
+def check_option_kind(backend: str, key: str, value: Any, default: Any, texts: tuple[str, ...] = ()) -> None:
     """Raise :class:`ocp.MethodOptionError` for a text given to a declared option whose default is
-    a number or a boolean (``--option tol=abc``), before anything runs."""
+    a number or a boolean (``--option tol=abc``), before anything runs; ``texts``: the texts the
+    option takes besides (``Backend.option_texts``)."""
     from ocp.errors import MethodOptionError
 
-    if not isinstance(value, str) or default is None or isinstance(default, str):
+    if not isinstance(value, str) or default is None or isinstance(default, str) or value in texts:
         return
     if isinstance(default, bool):
-        raise MethodOptionError(f"solver {backend!r}: option {key} takes true or false, got {value!r}")
+        also = "".join(f", {t!r}" for t in texts)
+        raise MethodOptionError(f"solver {backend!r}: option {key} takes true or false{also}, got {value!r}")
     if isinstance(default, (int, float)):
         raise MethodOptionError(f"solver {backend!r}: option {key} takes a number, got {value!r} "
                                 f"(e.g. {key}={default!r})")
@@ -76,6 +78,9 @@ class Backend:
         Returns constraint multipliers (needed for costates).
     option_defaults : dict
         Known options and their defaults.
+    option_texts : dict
+        Options whose default is a boolean or a number that also take these texts (e.g. IPOPT's
+        ``compiled``: False, True or ``"auto"``).
     passthrough_options : bool
         When True, options that are not in ``option_defaults`` go to the native
         solver (``native_options``), checked by :meth:`check_native_options`.
@@ -106,6 +111,7 @@ class Backend:
     #: largest NLP this backend accepts (dense methods), None for no limit
     max_variables: int | None = None
     option_defaults: dict[str, Any] = {}
+    option_texts: dict[str, tuple[str, ...]] = {}
     passthrough_options: bool = False
     time_limit_option: str | None = None
     handles_parameters: bool = False
@@ -117,7 +123,7 @@ class Backend:
         for key, value in options.items():
             value = python_scalar(value)
             if key in self.option_defaults:
-                check_option_kind(self.name, key, value, self.option_defaults[key])
+                check_option_kind(self.name, key, value, self.option_defaults[key], self.option_texts.get(key, ()))
                 self.options[key] = value
             elif self.passthrough_options:
                 self.native_options[key] = value

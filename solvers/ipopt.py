@@ -19,6 +19,7 @@ import numpy as np
 from ocp.nlp import NLP, NLPResult, ProgressCallback
 
 from .base import STRUCTURE_MIN_VARIABLES, Backend, uses_structure  # noqa: F401 - the constant is documented here too
+from .compiled import CompiledPlan, compiled_problem
 from .threads import blas_threads
 
 #: IPOPT's ``return_status`` strings (as CasADi reports them) -> normalised status.
@@ -416,6 +417,25 @@ class Ipopt(Backend):
         BLAS threads during the solve, in CasADi's OpenBLAS (MUMPS') and numpy's
         (:mod:`solvers.threads`; default 1: more threads cost CPU time and no wall time on
         these small kernels; None leaves the libraries' own setting).
+    compiled : {False, True, "auto"}
+        Compiled derivatives (:mod:`solvers.compiled`): the structured functions IPOPT calls
+        (objective, constraints, gradient, Jacobian, Lagrangian Hessian) generated as C code,
+        compiled once by the system C compiler and cached on disk (``$OCPKIT_CACHE/compiled``,
+        else ``~/.cache/ocpkit/compiled``) under a hash of the functions (the problem and the
+        mesh), CasADi's and the compiler's versions and the flags.  Default False.  ``True``
+        without a C compiler raises :class:`ocp.MethodOptionError` when the backend is created;
+        ``"auto"`` compiles where a compiler is found and the NLP has at least
+        :data:`solvers.compiled.AUTO_MIN_VARIABLES` variables, otherwise it solves uncompiled
+        and says why in ``sol.stats["compiled_derivatives"]``.  A compile that fails warns
+        (:class:`ocp.CompiledDerivativesWarning`) and the solve runs uncompiled.  ``sol.stats``
+        records ``compiled_derivatives`` (``"compiled"``, ``"cache"`` or ``"off: <why>"``),
+        ``compile_time_s`` and ``compiled_cache_hit``.  Only the structured derivatives are
+        compiled (option ``derivatives``).
+    compiler : str or None
+        The C compiler of ``compiled`` (a command on ``PATH`` or a path; default None:
+        ``$OCPKIT_CC``, else the first of ``cc``, ``gcc``, ``clang`` found).
+    compile_flags : str or None
+        Its optimisation flags (default None: :data:`solvers.compiled.DEFAULT_FLAGS`, ``-O1``).
 
     On large meshes MUMPS' weighted matching (IPOPT's ``mumps_permuting_scaling``, default 7)
     can dominate the solve; ``mumps_permuting_scaling=0`` is then worth a try, but it is not
@@ -437,7 +457,9 @@ class Ipopt(Backend):
     handles_parameters = True
     option_defaults = {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "hessian": "exact",
                        "warm_start": False, "mu_strategy": "adaptive", "max_wall_time": None,
-                       "derivatives": "auto", "blas_threads": 1, "mu_stall_iterations": MU_STALL_ITERATIONS}
+                       "derivatives": "auto", "blas_threads": 1, "mu_stall_iterations": MU_STALL_ITERATIONS,
+                       "compiled": False, "compiler": None, "compile_flags": None}
+    option_texts = {"compiled": ("auto",)}
 
     def __init__(self, **options: Any):
         super().__init__(**options)
@@ -459,6 +481,10 @@ class Ipopt(Backend):
         if bt is not None and (isinstance(bt, bool) or not isinstance(bt, (int, np.integer)) or bt < 1):
             raise MethodOptionError(f"solver 'ipopt': option blas_threads={bt!r} is not a positive "
                                     "integer or None")
+        from .compiled import checked_compiler
+
+        self.compiler = checked_compiler(self.options["compiled"], self.options["compiler"],
+                                         self.options["compile_flags"])
 
     @classmethod
     def check_native_options(cls, options: dict[str, Any]) -> None:
@@ -550,6 +576,13 @@ class Ipopt(Backend):
         """Whether IPOPT gets the NLP's structured derivatives (option ``derivatives``)."""
         return uses_structure(self.options["derivatives"], nlp)
 
+    def compiled_plan(self, nlp: NLP) -> CompiledPlan:
+        """The NLP's compiled functions under the option ``compiled`` (:func:`solvers.compiled.plan`)."""
+        from .compiled import plan
+
+        return plan(self.options["compiled"], nlp, self.uses_structure(nlp), lambda: exact_derivatives(nlp),
+                    self.compiler, self.options["compiler"])
+
     def prepare(self, nlp: NLP) -> "IpoptSession":
         """IPOPT built once for NLPs of ``nlp``'s structure (see :class:`IpoptSession`)."""
         return IpoptSession(self, nlp)
@@ -619,6 +652,7 @@ class IpoptSession:
         self._built: dict[bool, tuple[Any, IterationCallback, IpoptLog]] = {}
         self.build_time = 0.0
         self.lock = threading.Lock()
+        self.compiled: CompiledPlan | None = None      # the option ``compiled``'s, at the first build
 
     def _nlpsol(self, nlp: NLP, ipopt: dict[str, Any], cb: "IterationCallback"):
         """``casadi.nlpsol`` of ``nlp`` with IPOPT options ``ipopt``, reporting to ``cb``, and the
@@ -629,7 +663,12 @@ class IpoptSession:
                                 "show_eval_warnings": False, "iteration_callback": cb}
         t0 = time.perf_counter()
         try:
-            if self.backend.uses_structure(nlp):
+            if self.compiled is None:
+                self.compiled = self.backend.compiled_plan(nlp)
+            if self.compiled.compiled is not None:
+                problem, extra = compiled_problem(self.compiled.compiled, nlp.n, nlp.n_p)
+                opts.update(extra)
+            elif self.backend.uses_structure(nlp):
                 opts.update(exact_derivatives(nlp))
                 problem = exact_problem(nlp)
             else:
@@ -679,6 +718,7 @@ class IpoptSession:
             result = self._run(solver, cb, log, nlp, args, t_start)
             if cb.stalled and not cb.sigint and cb.exception is None and result.lam_g is not None:
                 result = self._continue(nlp, solver, cb, args, result, t_start)
+            result.stats.update(self.compiled.stats if self.compiled is not None else {})
             return result
 
     def _continue(self, nlp: NLP, first, cb: "IterationCallback", args: dict, result: NLPResult,
