@@ -226,13 +226,15 @@ def load(functions: dict[str, ca.Function], library: Path) -> dict[str, ca.Funct
 
 def compiled_problem(compiled: CompiledFunctions, n: int, n_p: int) -> tuple[dict, dict]:
     """nlpsol's problem ``{x, p, f, g}`` and options (``grad_f``, ``jac_g``, ``hess_lag``,
-    ``no_nlp_grad``) calling the library's functions.  ``no_nlp_grad``: nlpsol's function of the
-    Lagrangian's gradient in ``p`` (its ``lam_p`` output, which ocpkit does not read) would need
-    derivatives of the library's ``f`` and ``g``, which it does not have."""
+    ``no_nlp_grad``, ``calc_lam_p``) calling the library's functions.  ``no_nlp_grad`` and
+    ``calc_lam_p=False``: nlpsol's function of the Lagrangian's gradient (for its ``lam_p``
+    output, which ocpkit does not read) would need derivatives of the library's ``f`` and ``g``,
+    which it does not have; IPOPT's iterates and multipliers are the same without it."""
     fns = compiled.functions
     x, p = ca.MX.sym("x", n), ca.MX.sym("p", n_p)
     problem = {"x": x, "p": p, "f": fns["f"](x, p), "g": fns["g"](x, p)}
-    options = {"grad_f": fns["grad_f"], "jac_g": fns["jac_g"], "hess_lag": fns["hess_lag"], "no_nlp_grad": True}
+    options = {"grad_f": fns["grad_f"], "jac_g": fns["jac_g"], "hess_lag": fns["hess_lag"], "no_nlp_grad": True,
+               "calc_lam_p": False}
     return problem, options
 
 

@@ -132,3 +132,19 @@ def test_a_prepared_plan_compiles_once(cache):
     assert first.stats["compiled_derivatives"] in ("compiled", "cache")
     assert second.stats["compiled_derivatives"] == first.stats["compiled_derivatives"]
     assert second.objective == first.objective and second.status == "optimal"
+
+
+def test_parameters_are_inputs_of_the_library(cache):
+    """The NLP's parameters stay inputs of the compiled functions: a prepared re-solve with new
+    values takes the library as it is and agrees with the uncompiled plan."""
+    needs_compiler()
+    problem = ocp.registry.get("problems", "cstr")()
+    plans = {mode: ocp.prepare(problem, solver="ipopt", options={"derivatives": "structure", "compiled": mode})
+             for mode in (False, True)}
+    for values in ({}, {"alpha": 1.2, "beta": 0.8}):
+        plain, compiled = (plans[mode].solve(parameters=values or None, verify=False) for mode in (False, True))
+        assert compiled.stats["compiled_derivatives"] in ("compiled", "cache")
+        assert compiled.status == plain.status == "optimal"
+        assert compiled.stats["iterations"] == plain.stats["iterations"]
+        assert compiled.objective == pytest.approx(plain.objective, rel=1e-12, abs=0)
+    assert len(list(cache.glob("*.so"))) == 1
