@@ -111,6 +111,10 @@ def run_problem(name: str, flags: list[str], repeat: int) -> dict:
         sessions[form] = s
         row[f"iterations_{form}"], row[f"objective_{form}"] = first.iterations, first.f
         row[f"status_{form}"] = first.status
+    for form in flags:
+        if (row[f"iterations_{form}"], row[f"status_{form}"]) != (row["iterations_structured"], row["status_structured"]):
+            print(f"note: {name} {form}: {row[f'status_{form}']} in {row[f'iterations_{form}']} iterations, structured "
+                  f"{row['status_structured']} in {row['iterations_structured']}")
     times: dict[str, list[float]] = {form: [] for form in forms}
     for _ in range(repeat):
         for form, s in sessions.items():
