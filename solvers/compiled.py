@@ -17,8 +17,11 @@ compiled to a temporary file in that folder and renamed into place, so a crash o
 compile never leaves a half-written library under the key.
 
 What it buys is measured in docs/benchmarks.md ("Compiled derivatives"): the function
-evaluations are a small part of an IPOPT iteration on the library's problems (MUMPS' linear
-algebra is the rest), so it is off by default.
+evaluations are a small part of an IPOPT iteration on the library's problems (4-15 %; IPOPT's
+linear algebra is the rest), so compiling them saves 0-8 % of an iteration (16 % with spline
+tables) and a compile of 0.1-7 s pays only after hundreds to thousands of solves.  It is off
+by default; ``"auto"`` compiles where a compiler is found (prepared plans and MPC loops that
+solve the same NLP many times, on machines that may lack a compiler).
 """
 
 from __future__ import annotations
@@ -53,9 +56,6 @@ COMPILER_CANDIDATES = ("cc", "gcc", "clang")
 DEFAULT_FLAGS = "-O1"
 #: the values of the option ``compiled``
 MODES = (False, True, "auto")
-#: the NLP size from which ``compiled="auto"`` compiles (variables); see docs/benchmarks.md
-#: ("Compiled derivatives") for the measurement behind it
-AUTO_MIN_VARIABLES = 20000
 #: the names of the NLP's value functions in the library (``casadi.external(name, library)``; the
 #: derivative functions keep their names, those of :func:`solvers.ipopt.exact_derivatives`)
 FUNCTION_NAMES = {"f": "ocpkit_nlp_f", "g": "ocpkit_nlp_g"}
@@ -135,8 +135,8 @@ def check_mode(mode) -> None:
     """Raise :class:`ocp.MethodOptionError` unless ``mode`` is one of :data:`MODES`."""
     if not any(mode is m or (isinstance(m, str) and mode == m) for m in MODES):
         raise MethodOptionError(f"solver 'ipopt': option compiled={mode!r} is not one of: False, True, 'auto' "
-                                "(True compiles the NLP's functions to C, 'auto' where a C compiler is found "
-                                f"and the NLP has at least {AUTO_MIN_VARIABLES} variables)")
+                                "(True compiles the NLP's functions to C and fails without a C compiler, 'auto' "
+                                "compiles where one is found and solves uncompiled elsewhere)")
 
 
 def nlp_functions(nlp: NLP, derivatives: dict[str, ca.Function]) -> dict[str, ca.Function]:
@@ -260,9 +260,6 @@ def plan(mode, nlp: NLP, structured: bool, derivatives, compiler: Compiler | Non
                                    "(option derivatives), only the structured ones are compiled"})
     if compiler is None:
         return CompiledPlan(None, {"compiled_derivatives": f"off: {missing_compiler_text(command)}"})
-    if mode == "auto" and nlp.n < AUTO_MIN_VARIABLES:
-        return CompiledPlan(None, {"compiled_derivatives": f"off: {nlp.n} variables, 'auto' compiles from "
-                                   f"{AUTO_MIN_VARIABLES}"})
     try:
         done = compile_functions(nlp_functions(nlp, derivatives()), compiler, folder)
     except (RuntimeError, OSError) as exc:

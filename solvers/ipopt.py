@@ -424,9 +424,11 @@ class Ipopt(Backend):
         else ``~/.cache/ocpkit/compiled``) under a hash of the functions (the problem and the
         mesh), CasADi's and the compiler's versions and the flags.  Default False.  ``True``
         without a C compiler raises :class:`ocp.MethodOptionError` when the backend is created;
-        ``"auto"`` compiles where a compiler is found and the NLP has at least
-        :data:`solvers.compiled.AUTO_MIN_VARIABLES` variables, otherwise it solves uncompiled
-        and says why in ``sol.stats["compiled_derivatives"]``.  A compile that fails warns
+        ``"auto"`` compiles where a compiler is found, otherwise it solves uncompiled and says
+        why in ``sol.stats["compiled_derivatives"]``.  Measured on the library's problems
+        (docs/benchmarks.md, "Compiled derivatives"): the same iterations and objectives, 0-8 %
+        less time per iteration, a compile of 0.1-7 s (``-O1``) that pays after hundreds to
+        thousands of solves of one NLP (a prepared plan, an MPC loop).  A compile that fails warns
         (:class:`ocp.CompiledDerivativesWarning`) and the solve runs uncompiled.  ``sol.stats``
         records ``compiled_derivatives`` (``"compiled"``, ``"cache"`` or ``"off: <why>"``),
         ``compile_time_s`` and ``compiled_cache_hit``.  Only the structured derivatives are

@@ -9,7 +9,7 @@ import pytest
 
 import ocp
 from ocp.errors import CompiledDerivativesWarning, MethodOptionError
-from solvers.compiled import AUTO_MIN_VARIABLES, Compiler, cache_key, find_compiler, nlp_functions
+from solvers.compiled import Compiler, cache_key, find_compiler, nlp_functions
 from solvers.ipopt import Ipopt, exact_derivatives
 
 # the brachistochrone at LG 30 (127 variables) with the structured derivatives: compiles in about a second
@@ -72,10 +72,16 @@ def test_auto_without_a_compiler_solves_uncompiled_with_a_note(cache):
     assert not cache.exists()
 
 
-def test_auto_below_its_size_solves_uncompiled_with_a_note(cache):
+def test_auto_with_a_compiler_compiles(cache):
     needs_compiler()
     sol = solve(compiled="auto")
-    assert sol.stats["compiled_derivatives"] == f"off: 127 variables, 'auto' compiles from {AUTO_MIN_VARIABLES}"
+    assert sol.stats["compiled_derivatives"] == "compiled" and sol.status == "optimal"
+    assert len(list(cache.glob("*.so"))) == 1
+
+
+def test_ad_derivatives_are_not_compiled_and_say_so(cache):
+    sol = ocp.solve(**CASE, options={"derivatives": "ad", "compiled": "auto"})
+    assert sol.stats["compiled_derivatives"].startswith("off: the NLP's derivatives are CasADi's AD")
     assert not cache.exists()
 
 
