@@ -3,7 +3,7 @@
 Usage::
 
     PYTHONPATH=. python benchmarks/compiled_derivatives.py [--problems all|name,...] [--repeat 5]
-        [--flags -O1,-O2] [--json out.json]
+        [--flags=-O1,-O2] [--mesh NODES,INTERVALS] [--json out.json]
 
 For each problem of benchmarks/derivative_speed.py (its default method; the quadrotor at LG 30)
 the NLP is built once and solved by the IPOPT backend (tol 1e-8, ``derivatives="structure"``,
@@ -88,8 +88,16 @@ def session(nlp, compiled, flags: str | None):
     return s, first, time.perf_counter() - t - first.solve_time + s.build_time
 
 
-def run_problem(name: str, flags: list[str], repeat: int) -> dict:
-    nlp, _, label = build(name)
+def build_lg(name: str, nodes: int, intervals: int):
+    """(nlp, label) of a library problem at LG ``nodes`` x ``intervals``."""
+    from ocp.solve import resolve_transcription
+
+    model = ocp.compile_problem(ocp.registry.get("problems", name)())
+    return resolve_transcription("lg", nodes, intervals, None, {}).transcribe(model).nlp, f"lg {nodes} x {intervals}"
+
+
+def run_problem(name: str, flags: list[str], repeat: int, mesh: tuple[int, int] | None = None) -> dict:
+    nlp, label = build_lg(name, *mesh) if mesh else build(name)[::2]
     forms = {"structured": None, **{f: f for f in flags}}
     sessions, row = {}, {"problem": name, "method": label, "n": nlp.n, "m": nlp.m}
     for form, flag in forms.items():
@@ -162,6 +170,7 @@ def main(argv=None) -> None:
     ap.add_argument("--problems", default="all")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--flags", default="-O1", help="comma-separated compiler flags, the first in the main table")
+    ap.add_argument("--mesh", default=None, help="NODES,INTERVALS: LG at this mesh instead of the default method")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -171,7 +180,8 @@ def main(argv=None) -> None:
         if a.problems == "all" else a.problems.split(",")
     rows = []
     for name in names:
-        rows.append(run_problem(name, flags, a.repeat))
+        mesh = tuple(int(v) for v in a.mesh.split(",")) if a.mesh else None
+        rows.append(run_problem(name, flags, a.repeat, mesh))
         print(f"done {name}", flush=True)
     from ocp.bench.report import versions
 

@@ -17,7 +17,7 @@ compiled to a temporary file in that folder and renamed into place, so a crash o
 compile never leaves a half-written library under the key.
 
 What it buys is measured in docs/benchmarks.md ("Compiled derivatives"): the function
-evaluations are a small part of an IPOPT iteration on the library's problems (4-15 %; IPOPT's
+evaluations are a small part of an IPOPT iteration on the library's problems (3-18 %; IPOPT's
 linear algebra is the rest), so compiling them saves 0-8 % of an iteration (16 % with spline
 tables) and a compile of 0.1-7 s pays only after hundreds to thousands of solves.  It is off
 by default; ``"auto"`` compiles where a compiler is found (prepared plans and MPC loops that
