@@ -77,15 +77,25 @@ def structured_functions(nlp) -> dict:
             "grad_f": d["grad_f"], "jac_g": d["jac_g"], "hess_lag": d["hess_lag"]}
 
 
+def backend_class(solver: str):
+    """The backend class of ``--solver`` (``ipopt`` or ``sqp``)."""
+    if solver == "sqp":
+        from solvers.sqp.method import Sqp
+
+        return Sqp
+    return Ipopt
+
+
+SOLVER = "ipopt"
+
+
 def session(nlp, compiled, flags: str | None):
-    """(prepared IPOPT session, its first result, its set-up seconds) of one form."""
+    """(prepared session of ``--solver``, its first result) of one form."""
     opts = {"tol": 1e-8, "derivatives": "structure"}
     if compiled:
         opts.update(compiled=True, compile_flags=flags)
-    s = Ipopt(**opts).prepare(nlp)
-    t = time.perf_counter()
-    first = s.solve(nlp)
-    return s, first, time.perf_counter() - t - first.solve_time + s.build_time
+    s = backend_class(SOLVER)(**opts).prepare(nlp)
+    return s, s.solve(nlp)
 
 
 def build_lg(name: str, nodes: int, intervals: int):
@@ -105,10 +115,12 @@ def run_problem(name: str, flags: list[str], repeat: int, mesh: tuple[int, int] 
             import os
 
             os.environ["OCPKIT_CACHE"] = folder
-            s, first, _ = session(nlp, flag is not None, flag)
+            s, first = session(nlp, flag is not None, flag)
             st = first.stats
             row[f"compile_{form}"] = st.get("compile_time_s", 0.0)
-            if flag is not None:
+            if SOLVER != "ipopt":       # the two columns are of IPOPT's five functions
+                row[f"hit_setup_{form}"] = row[f"functions_{form}"] = math.nan
+            elif flag is not None:
                 t = time.perf_counter()
                 hit = Ipopt(tol=1e-8, derivatives="structure", compiled=True, compile_flags=flag).compiled_plan(nlp)
                 row[f"hit_setup_{form}"] = time.perf_counter() - t
@@ -171,10 +183,14 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--flags", default="-O1", help="comma-separated compiler flags, the first in the main table")
     ap.add_argument("--mesh", default=None, help="NODES,INTERVALS: LG at this mesh instead of the default method")
+    ap.add_argument("--solver", default="ipopt", choices=("ipopt", "sqp"),
+                    help="the backend (with sqp the functions and cache-hit columns are not measured)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     flags = a.flags.split(",")
+    global SOLVER
+    SOLVER = a.solver
     names = [n for n in ocp.registry.BUILTINS["problems"]
              if not isinstance(ocp.registry.get("problems", n)(), ocp.MultiPhaseProblem)] \
         if a.problems == "all" else a.problems.split(",")

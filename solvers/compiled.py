@@ -131,10 +131,10 @@ def cache_folder() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "ocpkit" / "compiled"
 
 
-def check_mode(mode) -> None:
+def check_mode(mode, backend: str = "ipopt") -> None:
     """Raise :class:`ocp.MethodOptionError` unless ``mode`` is one of :data:`MODES`."""
     if not any(mode is m or (isinstance(m, str) and mode == m) for m in MODES):
-        raise MethodOptionError(f"solver 'ipopt': option compiled={mode!r} is not one of: False, True, 'auto' "
+        raise MethodOptionError(f"solver {backend!r}: option compiled={mode!r} is not one of: False, True, 'auto' "
                                 "(True compiles the NLP's functions to C and fails without a C compiler, 'auto' "
                                 "compiles where one is found and solves uncompiled elsewhere)")
 
@@ -249,10 +249,19 @@ class CompiledPlan:
 
 def plan(mode, nlp: NLP, structured: bool, derivatives, compiler: Compiler | None,
          command: str | None, folder: Path | None = None) -> CompiledPlan:
-    """The compiled functions of ``nlp`` under option ``compiled = mode`` (see
-    :class:`solvers.ipopt.Ipopt`), or why not (in the stats, never an error: a compile that fails
-    warns with :class:`ocp.CompiledDerivativesWarning` and the solve runs uncompiled).
-    ``derivatives`` () -> nlpsol's exact derivative functions; ``structured``: IPOPT takes them."""
+    """The compiled functions of ``nlp`` under IPOPT's option ``compiled = mode`` (see
+    :class:`solvers.ipopt.Ipopt` and :func:`compiled_or_note`); ``derivatives`` () -> nlpsol's
+    exact derivative functions; ``structured``: IPOPT takes them."""
+    return compiled_or_note(mode, lambda: nlp_functions(nlp, derivatives()), structured, compiler, command,
+                            "ipopt", folder)
+
+
+def compiled_or_note(mode, functions, structured: bool, compiler: Compiler | None, command: str | None,
+                     backend: str, folder: Path | None = None) -> CompiledPlan:
+    """``functions()`` (a dict of CasADi functions) compiled under the option ``compiled = mode``
+    of solver ``backend``, or why not (in the stats, never an error: a compile that fails warns
+    with :class:`ocp.CompiledDerivativesWarning` and the solve runs uncompiled); ``structured``:
+    the backend takes the NLP's structured derivatives (only those are compiled)."""
     if mode is False:
         return CompiledPlan(None, {})
     if not structured:
@@ -261,32 +270,32 @@ def plan(mode, nlp: NLP, structured: bool, derivatives, compiler: Compiler | Non
     if compiler is None:
         return CompiledPlan(None, {"compiled_derivatives": f"off: {missing_compiler_text(command)}"})
     try:
-        done = compile_functions(nlp_functions(nlp, derivatives()), compiler, folder)
+        done = compile_functions(functions(), compiler, folder)
     except (RuntimeError, OSError) as exc:
         text = f"off: compiling failed ({type(exc).__name__}: {str(exc)[:500]})"
-        warnings.warn(f"solver 'ipopt': the NLP's functions could not be compiled, solving with the "
+        warnings.warn(f"solver {backend!r}: the NLP's functions could not be compiled, solving with the "
                       f"uncompiled ones: {exc}", CompiledDerivativesWarning, stacklevel=3)
         return CompiledPlan(None, {"compiled_derivatives": text})
     return CompiledPlan(done, dict(done.stats))
 
 
-def checked_compiler(mode, command: str | None, flags: str | None) -> Compiler | None:
+def checked_compiler(mode, command: str | None, flags: str | None, backend: str = "ipopt") -> Compiler | None:
     """The compiler of the options ``compiled = mode``, ``compiler = command`` and
     ``compile_flags = flags`` when the backend is created: None with ``compiled=False`` or when
     ``"auto"`` finds none; :class:`ocp.MethodOptionError` for a bad ``mode`` and for
     ``compiled=True`` without a compiler (before any solve)."""
-    check_mode(mode)
+    check_mode(mode, backend)
     if flags is not None and not isinstance(flags, str):
-        raise MethodOptionError(f"solver 'ipopt': option compile_flags={flags!r} is not a string "
+        raise MethodOptionError(f"solver {backend!r}: option compile_flags={flags!r} is not a string "
                                 "(e.g. compile_flags='-O2')")
     if command is not None and not isinstance(command, str):
-        raise MethodOptionError(f"solver 'ipopt': option compiler={command!r} is not a string "
+        raise MethodOptionError(f"solver {backend!r}: option compiler={command!r} is not a string "
                                 "(a command on PATH or a path, e.g. compiler='gcc')")
     if mode is False:
         return None
     compiler = find_compiler(command, flags)
     if compiler is None and mode is True:
-        raise MethodOptionError(f"solver 'ipopt': option compiled=True, but {missing_compiler_text(command)}; "
+        raise MethodOptionError(f"solver {backend!r}: option compiled=True, but {missing_compiler_text(command)}; "
                                 "install a C compiler, name it with the option compiler=..., or use "
                                 "compiled='auto' (compiles only where a compiler is found)")
     return compiler

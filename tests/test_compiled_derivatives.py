@@ -154,3 +154,26 @@ def test_parameters_are_inputs_of_the_library(cache):
         assert compiled.stats["iterations"] == plain.stats["iterations"]
         assert compiled.objective == pytest.approx(plain.objective, rel=1e-12, abs=0)
     assert len(list(cache.glob("*.so"))) == 1
+
+
+def test_sqp_compiled_solve_is_the_uncompiled_one(cache):
+    needs_compiler()
+    plain = ocp.solve(**{**CASE, "solver": "sqp"}, options={"derivatives": "structure"})
+    first, second = (ocp.solve(**{**CASE, "solver": "sqp"}, options={"derivatives": "structure", "compiled": True})
+                     for _ in range(2))
+    assert (first.stats["compiled_derivatives"], second.stats["compiled_derivatives"]) == ("compiled", "cache")
+    assert first.status == plain.status == "optimal"
+    assert first.stats["iterations"] == second.stats["iterations"] == plain.stats["iterations"]
+    assert first.objective == pytest.approx(plain.objective, rel=1e-12, abs=0)
+    assert second.objective == first.objective
+
+
+def test_sqp_without_a_compiler(cache):
+    from solvers.sqp.method import Sqp
+
+    with pytest.raises(MethodOptionError, match="solver 'sqp': option compiled=True.*not found"):
+        Sqp(compiled=True, compiler="/nonexistent/ocpkit-cc")
+    sol = ocp.solve(**{**CASE, "solver": "sqp"}, options={"derivatives": "structure", "compiled": "auto",
+                                                          "compiler": "/nonexistent/ocpkit-cc"})
+    assert sol.status == "optimal" and sol.stats["compiled_derivatives"].startswith("off: the C compiler")
+    assert not cache.exists()

@@ -85,7 +85,9 @@ class Context:
         nlp = self.nlp
         ev = self.built.get("ev")
         if ev is None:
-            ev = self.built["ev"] = Evaluator(nlp, bool(o["expand"]), self.backend.uses_structure(nlp))
+            ev = self.built["ev"] = Evaluator(nlp, bool(o["expand"]), self.backend.uses_structure(nlp),
+                                              compile=lambda functions: self.backend.compiled_plan(nlp, functions))
+        self.stats.update(ev.compiled_stats)
         ev.set_row_scaling(None)
         ev.set_parameters(nlp.p_value)
         self.ev = ev

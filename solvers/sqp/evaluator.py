@@ -104,12 +104,23 @@ class Evaluator:
     structure : bool
         Take the transcription's exact derivative functions when the NLP has them (``expand``
         is then not used).
+    compile : callable or None
+        ``compile(functions) -> solvers.compiled.CompiledPlan`` (the option ``compiled``): the
+        structured functions, ``() -> {name: Function}``, compiled to C or why not
+        (:attr:`compiled_stats`, the result's stats).
     """
 
-    def __init__(self, nlp: NLP, expand: bool = False, structure: bool = False):
+    def __init__(self, nlp: NLP, expand: bool = False, structure: bool = False, compile=None):
         self.structured = bool(structure and nlp.derivatives)
+        self.compiled_stats: dict = {}
         if self.structured:
             first, hess, fg = _structured(nlp)
+            if compile is not None:
+                done = compile(lambda: {"sqp_fgj": first, "sqp_hess": hess, "sqp_fg": fg})
+                self.compiled_stats = dict(done.stats)
+                if done.compiled is not None:
+                    c = done.compiled.functions
+                    first, hess, fg = c["sqp_fgj"], c["sqp_hess"], c["sqp_fg"]
         else:
             first, hess, fg = _by_ad(nlp, expand)
         self.n, self.m = nlp.n, nlp.m

@@ -96,6 +96,12 @@ class Sqp(Backend):
     rti_hessian : {"exact", "gauss-newton"}
         The Hessian of the real-time iteration (:meth:`real_time_iteration`,
         :mod:`solvers.sqp.rti`): the Lagrangian's, or the objective's alone (default "exact").
+    compiled, compiler, compile_flags
+        Compiled derivatives, as for IPOPT (:class:`solvers.ipopt.Ipopt`, :mod:`solvers.compiled`):
+        the evaluator's structured functions (f and g; f, g, gradient and Jacobian; the
+        Lagrangian Hessian) compiled to C once and cached on disk (default False; ``"auto"``
+        where a C compiler is found; ``True`` without one raises :class:`ocp.MethodOptionError`).
+        The real-time iteration does not compile its functions.
     """
 
     name = "sqp"
@@ -108,7 +114,8 @@ class Sqp(Backend):
                        "bounds": "auto", "crossover_mu": 0.0, "mu_init": 0.1, "warm_mu": 1e-6, "warm_push": 1e-9, "mu_strategy": "adaptive", "warm_mu_strategy": "adaptive", "globalization": "filter",
                        "soc": True, "qp_rounds": 10, "qp_max_iter": 400, "lm_init": 1e-2, "lm_decrease": 0.1,
                        "scale_max_gradient": 1000.0, "expand": False, "derivatives": "auto", "nan_limit": 8, "print_level": 0,
-                       "rti_hessian": "exact"}
+                       "rti_hessian": "exact", "compiled": False, "compiler": None, "compile_flags": None}
+    option_texts = {"compiled": ("auto",)}
 
     #: options with a fixed set of values
     option_choices = {"globalization": ("filter", "merit"), "bounds": ("auto", "active-set", "barrier"),
@@ -124,10 +131,22 @@ class Sqp(Backend):
                 raise MethodOptionError(
                     f"solver 'sqp': option {key}={self.options[key]!r} is not one of "
                     f"{', '.join(repr(a) for a in allowed)}")
+        from ..compiled import checked_compiler
+
+        self.compiler = checked_compiler(self.options["compiled"], self.options["compiler"],
+                                         self.options["compile_flags"], "sqp")
 
     def uses_structure(self, nlp: NLP) -> bool:
         """Whether the evaluations take the NLP's structured derivatives (option ``derivatives``)."""
         return uses_structure(self.options["derivatives"], nlp)
+
+    def compiled_plan(self, nlp: NLP, functions):
+        """``functions()`` (the evaluator's structured functions) under the option ``compiled``
+        (:func:`solvers.compiled.compiled_or_note`)."""
+        from ..compiled import compiled_or_note
+
+        return compiled_or_note(self.options["compiled"], functions, self.uses_structure(nlp), self.compiler,
+                                self.options["compiler"], "sqp")
 
     def prepare(self, nlp: NLP) -> "SqpSession":
         """The evaluator, the KKT pattern with MUMPS' analysis and OSQP built once for NLPs of
