@@ -204,11 +204,11 @@ def test_sigterm_of_a_bench_and_a_second_bench_into_its_folder(tmp_path):
     proc = subprocess.Popen(_bench(out, problems="bench-lq,bench-sleep"), env=_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for(lambda: len(_journal(out)) == 2 and _workers_in(out), proc)
-    # a second run into the busy folder is refused at once, naming the holder
-    t0 = time.perf_counter()
+    # a second run into the busy folder is refused at once (the first run still holds it: the
+    # second did not wait for the lock)
     rc = cli_main(["bench", "--problems", "bench-lq", "--solvers", "ipopt", "--transcriptions", "lg",
                    "--nodes", "4", "--quiet", "--out", str(out)])
-    assert rc == 2 and time.perf_counter() - t0 < 5
+    assert rc == 2 and proc.poll() is None
     assert (out / "journal.jsonl").exists() and len(_journal(out)) == 2    # nothing of the first run touched
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
