@@ -86,8 +86,8 @@ class PreparedProblem:
         self.backend = backend
         self.session = session
         self.warm_start = bool(warm_start)
-        self.replan_backend = replan_backend(backend)
         self.replan_options = replan_options_applied(backend)
+        self.replan_backend = with_replan_options(backend, self.replan_options)
         self.replan_session = session if self.replan_backend is backend else None   # built at the first re-plan
         self.mission = request.is_mission
         self.values = {n: {"initial": dict(p.initial or {}), "final": dict(p.final or {}),
@@ -276,8 +276,12 @@ def replan_options_applied(backend: Any) -> dict[str, Any]:
 
 def replan_backend(backend: Any) -> Any:
     """``backend`` with :func:`replan_options_applied` added (``backend`` itself when there are none)."""
-    extra = replan_options_applied(backend)
-    return plugins.with_options(backend, extra) if extra else backend
+    return with_replan_options(backend, replan_options_applied(backend))
+
+
+def with_replan_options(backend: Any, options: dict[str, Any]) -> Any:
+    """``backend`` with ``options`` added (``backend`` itself when there are none)."""
+    return plugins.with_options(backend, options) if options else backend
 
 
 def prepare(problem: Any, transcription: Any = None, nodes: int | Sequence[int] | None = None,
